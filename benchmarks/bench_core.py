@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import stamp, write_section  # noqa: E402
 
-import upath  # noqa: E402
+import upathfinder  # noqa: E402
 
 SQRT2 = math.sqrt(2.0)
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,7 +33,7 @@ def far_tasks(size: int, n: int, density: float, seed: int):
         grid = rng.random((size, size)) < density
         free = np.argwhere(~grid)
         goal = tuple(free[rng.integers(len(free))])
-        h = upath.dijkstra(grid, goal)
+        h = upathfinder.dijkstra(grid, goal)
         fin = np.isfinite(h)
         if fin.sum() < size:
             continue
@@ -79,11 +79,11 @@ def py_astar(free_rows, h, w, s, t):
 
 
 def time_batch(grids, starts, goals, diagonal="squeeze", repeat=3):
-    upath.astar_batch(grids if grids.ndim == 2 else grids[:2], starts[:2], goals[:2], diagonal=diagonal)
+    upathfinder.astar_batch(grids if grids.ndim == 2 else grids[:2], starts[:2], goals[:2], diagonal=diagonal)
     best = math.inf
     for _ in range(repeat):
         t0 = time.perf_counter()
-        res = upath.astar_batch(grids, starts, goals, diagonal=diagonal)
+        res = upathfinder.astar_batch(grids, starts, goals, diagonal=diagonal)
         best = min(best, time.perf_counter() - t0)
     return best, res
 
@@ -92,27 +92,27 @@ def single_median(grids, starts, goals, k=300):
     times = []
     for j in range(min(k, len(grids))):
         t0 = time.perf_counter()
-        upath.astar(grids[j], tuple(starts[j]), tuple(goals[j]))
+        upathfinder.astar(grids[j], tuple(starts[j]), tuple(goals[j]))
         times.append(time.perf_counter() - t0)
     return float(np.median(times))
 
 
 def dijkstra_times(grids, goals, k=300):
-    upath.dijkstra_batch(grids[:2], goals[:2])
+    upathfinder.dijkstra_batch(grids[:2], goals[:2])
     t0 = time.perf_counter()
-    upath.dijkstra_batch(grids[:k], goals[:k])
+    upathfinder.dijkstra_batch(grids[:k], goals[:k])
     batch = (time.perf_counter() - t0) / min(k, len(grids))
     single = []
     for j in range(min(k, len(grids))):
         t0 = time.perf_counter()
-        upath.dijkstra(grids[j], tuple(goals[j]))
+        upathfinder.dijkstra(grids[j], tuple(goals[j]))
         single.append(time.perf_counter() - t0)
     return batch, float(np.median(single))
 
 
 def cold_start() -> tuple[float, float]:
-    code = ("import time;t=time.perf_counter();import upath,numpy as np;a=time.perf_counter()-t;"
-            "t=time.perf_counter();upath.astar(np.zeros((4,4),bool),(0,0),(3,3));"
+    code = ("import time;t=time.perf_counter();import upathfinder,numpy as np;a=time.perf_counter()-t;"
+            "t=time.perf_counter();upathfinder.astar(np.zeros((4,4),bool),(0,0),(3,3));"
             "print(a, time.perf_counter()-t)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     return float(out[0]), float(out[1])
@@ -159,8 +159,8 @@ def main() -> None:
     raw = ROOT.parent / "shared" / "data" / "movingai_bg512" / "raw"
     bg = None
     if raw.is_dir():
-        scen = upath.read_scen(raw / "AR0011SR.map.scen")
-        grid = upath.read_map(raw / "AR0011SR.map")
+        scen = upathfinder.read_scen(raw / "AR0011SR.map.scen")
+        grid = upathfinder.read_map(raw / "AR0011SR.map")
         st = np.array([s.start for s in scen])
         go = np.array([s.goal for s in scen])
         dt, res = time_batch(grid, st, go, "nocut")
@@ -172,10 +172,10 @@ def main() -> None:
     lines.append(stamp() + "\n")
     lines.append("Random grids, obstacle density 0.3, UPF task rule (start at or above the 70th percentile of h*), "
                  "`squeeze` unless noted. *batch* = `astar_batch` over all tasks (no per-task Python); "
-                 "*single* = median of `upath.astar` calls (includes validation and result building).\n")
+                 "*single* = median of `upathfinder.astar` calls (includes validation and result building).\n")
     lines.append("| size | tasks | batch µs/task | single µs/task (median) | ns/expansion | median expansions | "
                  "Dijkstra ms (batch) | Dijkstra ms (single, median) | nocut µs/task | pure-Python µs/task | "
-                 "python-pathfinding µs/task | pure-Python / upath | pathfinding / upath |")
+                 "python-pathfinding µs/task | pure-Python / upathfinder | pathfinding / upathfinder |")
     lines.append("|" + "---|" * 13)
     for size, n, bt, st_, ns, me, djb, djs, nc, py, pf in rows:
         lines.append(f"| {size}x{size} | {n} | {bt * 1e6:.1f} | {st_ * 1e6:.1f} | {ns:.0f} | {me:.0f} | "
@@ -185,7 +185,7 @@ def main() -> None:
         lines.append(f"\nMoving AI bg512 `AR0011SR` (512x512), its {bg[0]} scenarios, `nocut`: "
                      f"{bg[1] * 1e6:.0f} µs/task, {bg[2]:.0f} ns/expansion, median {bg[3]:.0f} expansions; "
                      f"full-map Dijkstra {bg[4] * 1e3:.2f} ms.")
-    lines.append(f"\nCold start in a fresh process (numba cache warm on disk): `import upath` {imp * 1e3:.0f} ms, "
+    lines.append(f"\nCold start in a fresh process (numba cache warm on disk): `import upathfinder` {imp * 1e3:.0f} ms, "
                  f"first `astar` call {first * 1e3:.0f} ms.")
     lines.append("\nTargets (issue 2): <= 30 µs median per 64x64 task, <= 100 ns per expansion, full-map Dijkstra "
                  "<= 0.35 ms at 64x64. python-pathfinding uses `DiagonalMovement.always` (= squeeze) and its "

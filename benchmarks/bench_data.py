@@ -4,7 +4,7 @@ Usage: .venv/bin/python benchmarks/bench_data.py [--samples 3000] [--workers 2] 
 
 A labelled sample = one map from the generator + a uniform free goal + ``correction_factor`` (Dijkstra + cf),
 timed in one process (one core). The target is >= 2,500 samples/s per core. The build times
-``upath suite build`` with the defaults (10 topologies x 2,000 tasks, seed 0) including the file write.
+``upathfinder suite build`` with the defaults (10 topologies x 2,000 tasks, seed 0) including the file write.
 Results go to the "data" section of docs/benchmarks.md.
 """
 
@@ -24,8 +24,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import demote, machine, write_section  # noqa: E402
 
-from upath.core.dijkstra import correction_factor  # noqa: E402
-from upath.maps.registry import get_generator  # noqa: E402
+from upathfinder.core.dijkstra import correction_factor  # noqa: E402
+from upathfinder.maps.registry import get_generator  # noqa: E402
 
 GENERATORS = ("uniform", "beta", "figures", "beta-figures", "beta-figures-salt")
 
@@ -56,8 +56,8 @@ def labelled(name: str, n: int, seed: int = 0) -> tuple[float, float, float]:
 
 
 def build(workers: int) -> tuple[float, int, str]:
-    from upath.io.suite import save_suite
-    from upath.suites import build_suite
+    from upathfinder.io.suite import save_suite
+    from upathfinder.suites import build_suite
 
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
@@ -92,7 +92,7 @@ def main() -> int:
     if not args.skip_build:
         dt, size, digest = build(args.workers)
         lines += ["", "## UPF-64 build, end to end", "",
-                  "`upath suite build` defaults (10 topologies x 2,000 = 20,000 tasks, seed 0, squeeze) "
+                  "`upathfinder suite build` defaults (10 topologies x 2,000 = 20,000 tasks, seed 0, squeeze) "
                   f"with `--workers {args.workers}`, including the file write: **{dt:.1f} s**; "
                   f"file {size / 1e6:.1f} MB, sha256 `{digest[:16]}...`."]
         print(lines[-1])

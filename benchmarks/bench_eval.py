@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from upath.core.astar import astar_batch
-from upath.eval.evaluate import Evaluator, default_workers, evaluate, machine_info, prepare_planners
-from upath.io.suite import load_suite
-from upath.planners import get_planner
+from upathfinder.core.astar import astar_batch
+from upathfinder.eval.evaluate import Evaluator, default_workers, evaluate, machine_info, prepare_planners
+from upathfinder.io.suite import load_suite
+from upathfinder.planners import get_planner
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import demote, write_section  # noqa: E402
@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _suite_20k():
-    from upath.suites import build_suite, named_suite_path
+    from upathfinder.suites import build_suite, named_suite_path
 
     path = named_suite_path("upf64")
     if path.is_file():
@@ -58,7 +58,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--learned-tasks", type=int, default=100, help="tasks for the learned planner rows")
     args = ap.parse_args()
-    os.environ.setdefault("UPATH_PROGRESS", "0")
+    os.environ.setdefault("UPATHFINDER_PROGRESS", "0")
     K = default_workers()
     lines: list[str] = []
     t0 = time.perf_counter()
@@ -83,7 +83,7 @@ def main() -> None:
     print(f"20k eval {eval_s:.2f} s", flush=True)
 
     # 3. learned planner throughput
-    from upath.nn.weights import list_shipped
+    from upathfinder.nn.weights import list_shipped
 
     shipped = {w["name"] for w in list_shipped()}
     learned = "upath" if "upath-beta-figures-64" in shipped else "transpath"

@@ -51,7 +51,7 @@ def _load() -> str:
 
 
 def _tasks(n: int, size: int, seed: int = 0):
-    from upath.dataset import LabelledDataset
+    from upathfinder.dataset import LabelledDataset
 
     ds = LabelledDataset("beta-figures", size, n=n, seed=seed)
     _, _, _, grids, goals = ds.get_batch(range(n), with_tasks=True)
@@ -59,7 +59,7 @@ def _tasks(n: int, size: int, seed: int = 0):
 
 
 def time_predict(model, grids, goals, batch: int, fast: bool, min_s: float = 2.0, max_reps: int = 5) -> float:
-    from upath.nn.infer import predict_cf
+    from upathfinder.nn.infer import predict_cf
 
     g, q = grids[:batch], goals[:batch]
     # Warm-up (allocator, oneDNN primitive cache); a single sample for slow settings keeps the run short.
@@ -75,9 +75,9 @@ def time_predict(model, grids, goals, batch: int, fast: bool, min_s: float = 2.0
 
 
 def time_train(seconds: float, bf16: bool, channels_last: bool, batch: int = 64) -> tuple[float, int]:
-    from upath.dataset import LabelledDataset
-    from upath.nn.model import ModelConfig, UPathNet
-    from upath.nn.train import masked_l2
+    from upathfinder.dataset import LabelledDataset
+    from upathfinder.nn.model import ModelConfig, UPathNet
+    from upathfinder.nn.train import masked_l2
 
     x, y, m = (torch.from_numpy(a) for a in LabelledDataset("beta-figures", 64, batch, 0).get_batch(range(batch)))
     net = UPathNet(ModelConfig(skips=True)).train()
@@ -107,8 +107,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--section", default="infer", help="section of docs/benchmarks.md to (re)write")
     a = ap.parse_args(argv)
     torch.set_num_threads(a.threads)
-    from upath.nn.infer import cpu_has_native_bf16
-    from upath.nn.weights import load_model
+    from upathfinder.nn.infer import cpu_has_native_bf16
+    from upathfinder.nn.weights import load_model
 
     model = load_model("transpath")
     native = bool(cpu_has_native_bf16())

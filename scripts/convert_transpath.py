@@ -1,10 +1,10 @@
-"""Convert the authors' released TransPath cf model (``cf.pth``, a plain state_dict) to upath's weights
+"""Convert the authors' released TransPath cf model (``cf.pth``, a plain state_dict) to upathfinder's weights
 format.
 
 Usage::
 
     python scripts/convert_transpath.py [--src ../shared/data/transpath/cf.pth] [--out
-    src/upath/weights/transpath-cf]
+    src/upathfinder/weights/transpath-cf]
 
 The state dict is read with ``torch.load(weights_only=True)`` (no unpickling of code), loaded into
 ``UPathNet(ModelConfig())`` with ``strict=True`` and written as safetensors + JSON sidecar with the MIT
@@ -18,12 +18,12 @@ from pathlib import Path
 
 import torch
 
-from upath.nn.model import ModelConfig, UPathNet, count_parameters
-from upath.nn.weights import save_model
+from upathfinder.nn.model import ModelConfig, UPathNet, count_parameters
+from upathfinder.nn.weights import save_model
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / ".." / "shared" / "data" / "transpath" / "cf.pth"
-OUT = ROOT / "src" / "upath" / "weights" / "transpath-cf"
+OUT = ROOT / "src" / "upathfinder" / "weights" / "transpath-cf"
 COMMIT = "7e471c8981ac96996eb5806083b9539477c631a0"
 
 

@@ -12,7 +12,7 @@ import json
 import shutil
 from pathlib import Path
 
-WEIGHTS = Path(__file__).resolve().parents[1] / "src" / "upath" / "weights"
+WEIGHTS = Path(__file__).resolve().parents[1] / "src" / "upathfinder" / "weights"
 
 
 def main() -> None:

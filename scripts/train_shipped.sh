@@ -8,7 +8,7 @@
 # Each run is resumable: rerun this script (or the same command with --resume) after an interruption.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-UP=.venv/bin/upath
+UP=.venv/bin/upathfinder
 MAIN_BUDGET=${MAIN_BUDGET:-4500}  # v1 measured its step time under load and planned 133 steps
 EQUAL_SAMPLES=${EQUAL_SAMPLES:-2048}
 common=(--size 64 --epochs 1 --batch-size 64 --lr 1e-3 --grad-clip 1.0 --threads 1 --val-samples 256

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from upath.core.dijkstra import correction_factor
-from upath.dataset import LabelledDataset, item_rng, make_input, val_seed
-from upath.errors import InputError
+from upathfinder.core.dijkstra import correction_factor
+from upathfinder.dataset import LabelledDataset, item_rng, make_input, val_seed
+from upathfinder.errors import InputError
 
 
 def test_item_is_pure_function_of_index():
@@ -26,7 +26,7 @@ def test_item_is_pure_function_of_index():
 
 
 def test_documented_rng_rule():
-    from upath.maps.registry import get_generator
+    from upathfinder.maps.registry import get_generator
 
     ds = LabelledDataset("beta-figures", 32, n=4, seed=9)
     rng = item_rng(9, 2)
@@ -81,7 +81,7 @@ def test_validation_split_disjoint():
 
 
 def test_importable_without_torch():
-    code = "import sys, upath.dataset; assert 'torch' not in sys.modules, 'torch imported'"
+    code = "import sys, upathfinder.dataset; assert 'torch' not in sys.modules, 'torch imported'"
     src = str(Path(__file__).resolve().parents[1] / "src")
     r = subprocess.run([sys.executable, "-c", code], env={"PYTHONPATH": src}, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
@@ -89,7 +89,7 @@ def test_importable_without_torch():
 
 def test_torch_wrappers_and_workers():
     torch = pytest.importorskip("torch")
-    from upath.nn.data import BatchDataset, ItemDataset, epoch_order, rank_batches
+    from upathfinder.nn.data import BatchDataset, ItemDataset, epoch_order, rank_batches
 
     base = LabelledDataset("beta-figures", 16, n=24, seed=2)
     batches = rank_batches(24, 2, 0, batch=4)

@@ -2,8 +2,8 @@
 
 import json
 
-from upath.cli.main import main
-from upath.nn.weights import list_shipped
+from upathfinder.cli.main import main
+from upathfinder.nn.weights import list_shipped
 
 
 def test_shipped_default_model_exists():

@@ -8,13 +8,13 @@ import math
 import numpy as np
 import pytest
 
-import upath
-from upath.cli.main import main
-from upath.eval.evaluate import Evaluator, evaluate, prepare_planners
-from upath.eval.metrics import METRIC_KEYS, aggregate, keep_mask, task_ratios
-from upath.eval.report import crossover, frontier_gap, planner_label, run_report
-from upath.io.suite import Suite, save_suite
-from upath.planners import HeuristicPlanner, get_planner
+import upathfinder
+from upathfinder.cli.main import main
+from upathfinder.eval.evaluate import Evaluator, evaluate, prepare_planners
+from upathfinder.eval.metrics import METRIC_KEYS, aggregate, keep_mask, task_ratios
+from upathfinder.eval.report import crossover, frontier_gap, planner_label, run_report
+from upathfinder.io.suite import Suite, save_suite
+from upathfinder.planners import HeuristicPlanner, get_planner
 
 SQ2 = math.sqrt(2.0)
 
@@ -23,7 +23,7 @@ def _suite(grids, starts, goals, topo) -> Suite:
     """A hand-made suite whose stored costs come from the core A*."""
     g = np.asarray(grids, dtype=bool)
     st, go = np.asarray(starts, np.int64), np.asarray(goals, np.int64)
-    cost = upath.astar_batch(g, st, go).cost
+    cost = upathfinder.astar_batch(g, st, go).cost
     return Suite(g, st, go, np.asarray(topo), cost)
 
 
@@ -43,7 +43,7 @@ def wall_suite() -> Suite:
 
 @pytest.fixture(scope="module")
 def upf_small() -> Suite:
-    from upath.suites import build_suite
+    from upathfinder.suites import build_suite
 
     return build_suite("perlin,prim_maze,tmp,masked_pyramid", size=64, per_topology=3, show_progress=False)
 
@@ -95,8 +95,8 @@ def test_evaluate_matches_independent_computation(wall_suite):
     j = r.to_json()
     assert j["suite"] == {"path": "<memory>", "n": 6, "kept": 4, "diagonal": "squeeze"}
     assert list(j["planners"]) == ["wastar:2", "oracle"]  # the baseline ran but was not requested
-    base = [upath.astar(s.maps[i], s.starts[i], s.goals[i]) for i in range(4)]
-    wa = [upath.astar(s.maps[i], s.starts[i], s.goals[i], weight=2.0) for i in range(4)]
+    base = [upathfinder.astar(s.maps[i], s.starts[i], s.goals[i]) for i in range(4)]
+    wa = [upathfinder.astar(s.maps[i], s.starts[i], s.goals[i], weight=2.0) for i in range(4)]
     cost_r = np.array([w.cost / b.cost for w, b in zip(wa, base, strict=True)])
     exp_r = np.array([w.expansions / b.expansions for w, b in zip(wa, base, strict=True)])
     opt = np.array([abs(w.cost - b.cost) <= 1e-6 * b.cost for w, b in zip(wa, base, strict=True)])
@@ -154,7 +154,7 @@ def test_workers_do_not_change_results(upf_small):
         for key in ("cost", "expansions", "generated", "found"):
             assert np.array_equal(getattr(a, key), getattr(b, key)), (name, key)
         assert one.summary(name)["per_topology"] == two.summary(name)["per_topology"]
-    bare = upath.astar_batch(upf_small.maps, upf_small.starts, upf_small.goals, weight=2.0)
+    bare = upathfinder.astar_batch(upf_small.maps, upf_small.starts, upf_small.goals, weight=2.0)
     assert np.array_equal(two.runs["wastar:2"].expansions, bare.expansions)
     idx = np.array([5, 0, 7, 2])  # not contiguous, not sorted
     with Evaluator(upf_small, workers=2, show_progress=False) as ev:
@@ -185,7 +185,7 @@ def test_json_schema_exact_keys(wall_suite, tmp_path):
 def _cli_error(capsys, argv: list[str]) -> str:
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("upath: error: "), err
+    assert len(err) == 1 and err[0].startswith("upathfinder: error: "), err
     return err[0]
 
 
@@ -250,7 +250,7 @@ def test_transpath_whole_path(upf_small, one_torch_thread):
 
 
 def test_prepare_planners_fails_early_on_missing_weights():
-    with pytest.raises(upath.WeightsError):
+    with pytest.raises(upathfinder.WeightsError):
         prepare_planners(["astar", "upath:definitely-not-shipped"])
 
 

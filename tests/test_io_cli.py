@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-import upath
-from upath.cli.main import main
-from upath.errors import FormatError
+import upathfinder
+from upathfinder.cli.main import main
+from upathfinder.errors import FormatError
 
 
 def write(tmp_path, name, text):
@@ -19,10 +19,10 @@ def write(tmp_path, name, text):
 def test_map_round_trip_and_characters(tmp_path):
     rng = np.random.default_rng(0)
     grid = rng.random((7, 11)) < 0.4
-    upath.write_map(tmp_path / "a.map", grid)
-    assert np.array_equal(upath.read_map(tmp_path / "a.map"), grid)
+    upathfinder.write_map(tmp_path / "a.map", grid)
+    assert np.array_equal(upathfinder.read_map(tmp_path / "a.map"), grid)
     p = write(tmp_path, "b.map", "type octile\r\nheight 2\r\nwidth 4\r\nmap\r\n.GS@\r\nOTW.\r\n")
-    assert upath.read_map(p).tolist() == [[False, False, False, True], [True, True, True, False]]
+    assert upathfinder.read_map(p).tolist() == [[False, False, False, True], [True, True, True, False]]
 
 
 @pytest.mark.parametrize("text, where", [
@@ -37,7 +37,7 @@ def test_map_round_trip_and_characters(tmp_path):
 def test_malformed_map_names_file_and_line(tmp_path, text, where):
     p = write(tmp_path, "bad.map", text)
     with pytest.raises(FormatError, match="bad.map") as e:
-        upath.read_map(p)
+        upathfinder.read_map(p)
     assert where in str(e.value) and "\n" not in str(e.value)
 
 
@@ -51,13 +51,13 @@ def test_malformed_map_names_file_and_line(tmp_path, text, where):
 def test_malformed_scen_names_file_and_line(tmp_path, text, where):
     p = write(tmp_path, "bad.scen", text)
     with pytest.raises(FormatError, match="bad.scen") as e:
-        upath.read_scen(p)
+        upathfinder.read_scen(p)
     assert where in str(e.value)
 
 
 def test_scen_converts_xy_to_row_col(tmp_path):
     p = write(tmp_path, "s.scen", "version 1\n3\tm.map\t5\t4\t1\t2\t4\t3\t3.41421356\n")
-    (s,) = upath.read_scen(p)
+    (s,) = upathfinder.read_scen(p)
     assert (s.bucket, s.start, s.goal, s.width, s.height, s.decimals) == (3, (2, 1), (3, 4), 5, 4, 8)
 
 
@@ -65,7 +65,7 @@ def test_scen_converts_xy_to_row_col(tmp_path):
 def small_map(tmp_path):
     grid = np.zeros((6, 6), dtype=bool)
     grid[1:5, 3] = True
-    upath.write_map(tmp_path / "m.map", grid)
+    upathfinder.write_map(tmp_path / "m.map", grid)
     return tmp_path / "m.map", grid
 
 
@@ -73,7 +73,7 @@ def test_plan_json_matches_api(small_map, capsys):
     path, grid = small_map
     assert main(["plan", str(path), "--start", "0,0", "--goal", "5,5", "--json", "--planner", "wastar:2"]) == 0
     out = json.loads(capsys.readouterr().out)
-    ref = upath.astar(grid, (0, 0), (5, 5), weight=2.0)
+    ref = upathfinder.astar(grid, (0, 0), (5, 5), weight=2.0)
     assert set(out) == {"found", "cost", "expansions", "generated", "path"}
     assert out["cost"] == ref.cost and out["expansions"] == ref.expansions and out["generated"] == ref.generated
     assert [tuple(c) for c in out["path"]] == ref.path
@@ -96,7 +96,7 @@ def test_plan_bad_input_exit_2(small_map, capsys, args, msg):
     path, _ = small_map
     assert main(["plan", str(path), *args]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("upath: error:") and msg in err and "\n" not in err
+    assert err.startswith("upathfinder: error:") and msg in err and "\n" not in err
 
 
 def test_plan_malformed_map_exit_2(tmp_path, capsys):
@@ -131,11 +131,11 @@ def test_plan_learned_planner_on_odd_sized_map(tmp_path, capsys):
     rng = np.random.default_rng(3)
     grid = rng.random((30, 45)) < 0.2
     grid[0, 0] = grid[29, 44] = False
-    upath.write_map(tmp_path / "odd.map", grid)
+    upathfinder.write_map(tmp_path / "odd.map", grid)
     assert main(["plan", str(tmp_path / "odd.map"), "--start", "0,0", "--goal", "29,44", "--planner",
                  "transpath", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    ref = upath.astar(grid, (0, 0), (29, 44))
+    ref = upathfinder.astar(grid, (0, 0), (29, 44))
     assert out["found"] == ref.found
     if ref.found:
         assert out["cost"] >= ref.cost - 1e-9 and [tuple(c) for c in out["path"]][-1] == (29, 44)

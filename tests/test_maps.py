@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy import ndimage, stats
 
-from upath.errors import InputError
-from upath.maps import procedural, resample, training
-from upath.maps.external import load_source
-from upath.maps.registry import NAMES, TRAINING, UPF, as_rng, generate, get_generator, parse_names
+from upathfinder.errors import InputError
+from upathfinder.maps import procedural, resample, training
+from upathfinder.maps.external import load_source
+from upathfinder.maps.registry import NAMES, TRAINING, UPF, as_rng, generate, get_generator, parse_names
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import torch
 
-from upath.errors import InputError, WeightsError
-from upath.nn.infer import make_input, predict_cf
-from upath.nn.model import ModelConfig, UPathNet, build_pos_grid, count_parameters, from_transpath
-from upath.nn.weights import list_shipped, load_model, read_meta, resolve, save_model
+from upathfinder.errors import InputError, WeightsError
+from upathfinder.nn.infer import make_input, predict_cf
+from upathfinder.nn.model import ModelConfig, UPathNet, build_pos_grid, count_parameters, from_transpath
+from upathfinder.nn.weights import list_shipped, load_model, read_meta, resolve, save_model
 
 SHARED = Path(__file__).parents[1] / ".." / "shared" / "data"
 TP = SHARED / "transpath"

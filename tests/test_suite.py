@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from upath import suites
-from upath.cli.main import main
-from upath.errors import FormatError, InputError
-from upath.io.suite import Suite, load_suite, save_suite
-from upath.suites import build_suite, ensure_named_suite, named_suite_path
+from upathfinder import suites
+from upathfinder.cli.main import main
+from upathfinder.errors import FormatError, InputError
+from upathfinder.io.suite import Suite, load_suite, save_suite
+from upathfinder.suites import build_suite, ensure_named_suite, named_suite_path
 
 SHARED_RAW = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "movingai_bg512" / "raw"
 
@@ -162,7 +162,7 @@ def test_build_errors():
 
 
 def test_costs_are_optimal(small_suite):
-    from upath.core.astar import astar_batch
+    from upathfinder.core.astar import astar_batch
 
     res = astar_batch(small_suite.maps, small_suite.starts, small_suite.goals, diagonal="squeeze")
     assert np.allclose(res.cost, small_suite.cost, rtol=0, atol=1e-9)
@@ -170,7 +170,7 @@ def test_costs_are_optimal(small_suite):
 
 # ------------------------------------------------------------------------------------------ named suites
 def test_named_suite_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("UPATH_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("UPATHFINDER_CACHE", str(tmp_path / "cache"))
     monkeypatch.setitem(suites.NAMED_SUITES, "upf64", {**suites.NAMED_SUITES["upf64"], "per_topology": 2})
     p = named_suite_path("upf64")
     assert p.parent == tmp_path / "cache" and p.name.startswith("upf64")
@@ -188,7 +188,7 @@ def test_named_suite_cache(tmp_path, monkeypatch):
 
 # -------------------------------------------------------------------------------------------------- CLI
 def test_cli_build_show(tmp_path, capsys, monkeypatch):
-    monkeypatch.setenv("UPATH_PROGRESS", "0")
+    monkeypatch.setenv("UPATHFINDER_PROGRESS", "0")
     out = tmp_path / "s.npz"
     assert main(["suite", "build", "--topologies", "tmp,perlin", "--per-topology", "3", "--seed", "2",
                  "--out", str(out)]) == 0
@@ -197,7 +197,7 @@ def test_cli_build_show(tmp_path, capsys, monkeypatch):
     text = capsys.readouterr().out
     assert "tmp" in text and "A* exp" in text and (tmp_path / "s.png").stat().st_size > 1000
     assert main(["suite", "build", "--topologies", "bogus", "--out", str(out)]) == 2
-    assert "upath: error: unknown map generator 'bogus'" in capsys.readouterr().err
+    assert "upathfinder: error: unknown map generator 'bogus'" in capsys.readouterr().err
     assert main(["suite", "show", str(tmp_path / "missing.npz")]) == 2
 
 

@@ -9,13 +9,13 @@ import pytest
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
 
-from upath import tasks
-from upath.errors import InputError
-from upath.tasks import h_min, make_task, sample_task, sample_tasks, task_rng
+from upathfinder import tasks
+from upathfinder.errors import InputError
+from upathfinder.tasks import h_min, make_task, sample_task, sample_tasks, task_rng
 
 
 def reference_hstar(grid: np.ndarray, goal: tuple[int, int], diagonal: str = "squeeze") -> np.ndarray:
-    """Cost-to-go by scipy's Dijkstra on an explicit 8-neighbour graph (no upath code)."""
+    """Cost-to-go by scipy's Dijkstra on an explicit 8-neighbour graph (no upathfinder code)."""
     h, w = grid.shape
     free = ~grid
     rows, cols, vals = [], [], []

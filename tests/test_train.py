@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 import torch
 
-import upath.nn.train as T
-from upath.errors import InputError
-from upath.nn.weights import load_model
+import upathfinder.nn.train as T
+from upathfinder.errors import InputError
+from upathfinder.nn.weights import load_model
 
 ROOT = Path(__file__).resolve().parents[1]
 # Tiny net (8x8 bottleneck at 16x16 with one stage) so every run here takes seconds on 2 cores.
@@ -144,7 +144,7 @@ def test_ddp_ranks_agree(tmp_path):
 
 
 def test_cli_train(tmp_path, capsys):
-    from upath.cli.main import main
+    from upathfinder.cli.main import main
 
     args = ["train", "--data", "beta-figures", "--size", "16", "--stages", "1", "--hidden", "32",
             "--attn-blocks", "1", "--samples", "16", "--epochs", "1", "--batch-size", "4", "--lr", "1e-3",
@@ -182,7 +182,7 @@ def test_sigterm_stops_cleanly(tmp_path):
     args = ["train", "--size", "16", "--stages", "1", "--hidden", "32", "--attn-blocks", "1", "--samples", "64",
             "--epochs", "50", "--batch-size", "4", "--val-samples", "4", "--eval-tasks", "0", "--device", "cpu",
             "--no-progress", "--log-every", "1", "--threads", "1", "--out", str(out)]
-    code = "import sys; from upath.cli.main import main; sys.exit(main(sys.argv[1:]))"
+    code = "import sys; from upathfinder.cli.main import main; sys.exit(main(sys.argv[1:]))"
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
     p = subprocess.Popen([sys.executable, "-c", code, *args], env=env, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)

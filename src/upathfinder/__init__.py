@@ -1,0 +1,59 @@
+"""upathfinder: grid pathfinding with a learned, universal heuristic.
+
+The core (grids, search, ground truth, file formats) imports without torch; the network symbols
+(`load_model`, `predict_cf`, `UPathNet`, ...) are imported lazily on first use.
+
+Example:
+    >>> import numpy as np, upathfinder
+    >>> grid = np.zeros((8, 8), dtype=bool)
+    >>> r = upathfinder.astar(grid, (0, 0), (7, 7))
+    >>> round(r.cost, 4), r.expansions
+    (9.8995, 7)
+"""
+
+from upathfinder.core.astar import BatchResult, astar, astar_batch
+from upathfinder.core.dijkstra import correction_factor, dijkstra, dijkstra_batch, learned_heuristic
+from upathfinder.core.grid import Diagonal, octile
+from upathfinder.core.result import SearchResult
+from upathfinder.errors import FormatError, InputError, UPathError, WeightsError
+from upathfinder.io.movingai import Scenario, read_map, read_scen, write_map
+
+__version__ = "0.1.0"
+
+_LAZY = {
+    "UPathNet": "upathfinder.nn.model",
+    "ModelConfig": "upathfinder.nn.model",
+    "load_model": "upathfinder.nn.weights",
+    "save_model": "upathfinder.nn.weights",
+    "predict_cf": "upathfinder.nn.infer",
+}
+
+__all__ = [
+    "BatchResult",
+    "Diagonal",
+    "FormatError",
+    "InputError",
+    "Scenario",
+    "SearchResult",
+    "UPathError",
+    "WeightsError",
+    "astar",
+    "astar_batch",
+    "correction_factor",
+    "dijkstra",
+    "dijkstra_batch",
+    "learned_heuristic",
+    "octile",
+    "read_map",
+    "read_scen",
+    "write_map",
+    *_LAZY,
+]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'upathfinder' has no attribute {name!r}")

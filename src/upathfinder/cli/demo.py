@@ -1,0 +1,69 @@
+"""``upathfinder demo``: the README's main job — a real evaluation on a slice of UPF-64 with the shipped weights.
+
+Builds the first N tasks of every UPF-64 topology (task i depends only on (seed, topology, i), so these are
+exactly the first N tasks of the full UPF-64), evaluates A*, the shipped UPath models, WA* (w = 1.1 ... 10),
+TransPath and the oracle, prints Table 1 and writes the report (Markdown + figures) and one `upathfinder plan`
+picture on a bundled Baldur's Gate map.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="evaluate the shipped models on a slice of UPF-64 and write a report",
+                       description=__doc__.split("\n\n")[1])
+    p.add_argument("--out", default="demo", help="output folder (default demo/)")
+    p.add_argument("--per-topology", type=int, default=50, metavar="N", help="tasks per topology (default 50)")
+    p.add_argument("--seed", type=int, default=0, help="suite seed (default 0, the UPF-64 seed)")
+    p.add_argument("--batch-sizes", default="1,10,100",
+                   help="batch sizes of the runtime figure (default 1,10,100; the report uses 1,...,500)")
+    p.add_argument("--device", default="cpu", help="network device (default cpu)")
+    p.add_argument("--workers", type=int, default=None, help="search processes (default: all cores)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from upathfinder.errors import InputError
+    from upathfinder.eval.report import run_report
+    from upathfinder.io.suite import save_suite
+    from upathfinder.suites import build_suite
+
+    if args.per_topology < 1:
+        raise InputError(f"--per-topology must be >= 1, got {args.per_topology}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    suite = build_suite("upf", size=64, per_topology=args.per_topology, seed=args.seed,
+                        workers=args.workers or 1)
+    suite_path = save_suite(suite, out / f"upf64-first{args.per_topology}.npz")
+    print(f"[demo] suite: {len(suite)} tasks ({args.per_topology} per topology, seed {args.seed}) -> {suite_path}")
+    _plan_picture(out)
+    report = run_report(suite_path, out, batch_sizes=args.batch_sizes, device=args.device, workers=args.workers)
+    print(f"[demo] report: {report} ({time.perf_counter() - t0:.0f} s in all)")
+    return 0
+
+
+def _plan_picture(out: Path) -> None:
+    """One `upathfinder plan`-style picture: A* vs UPath on a 64x64 Baldur's Gate map from the bundled data."""
+    import numpy as np
+
+    from upathfinder.maps.registry import generate
+    from upathfinder.planners import get_planner
+    from upathfinder.tasks import sample_task
+    from upathfinder.viz import save_search_png
+
+    rng = np.random.default_rng(7)
+    task = None
+    while task is None:
+        task = sample_task(generate("baldurs_gate", 64, rng), rng)
+    for name in ("astar", "upath"):
+        res = get_planner(name).plan(task.grid, task.start, task.goal)
+        save_search_png(out / f"plan_{name}.png", task.grid, res, task.start, task.goal,
+                        title=f"{name}: cost {res.cost:.2f}, {res.expansions} expansions")
+    print(f"[demo] plan pictures: {out / 'plan_astar.png'}, {out / 'plan_upath.png'}")

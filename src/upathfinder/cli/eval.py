@@ -1,0 +1,46 @@
+"""``upathfinder eval``: run planners over a suite and print the paper-style table (ratios against A*).
+
+``astar`` always runs as the baseline; it is printed and written only when asked for with ``--planner astar``.
+Search runs in ``--workers`` processes (default: every core); the network runs here, at ``--batch-size``.
+
+Example:
+    upathfinder eval --suite upf64 --planner astar --planner wastar:2 --planner upath --json out.json
+"""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("eval", help="evaluate planners on a suite against A*",
+                       description=__doc__.split("\n\nExample")[0].replace("``", ""))
+    p.add_argument("--suite", required=True, help="suite .npz file, or upf64 / upf128 (built and cached on first use)")
+    p.add_argument("--planner", action="append", dest="planners", metavar="NAME",
+                   help="astar | wastar:W | upath[:WEIGHTS] | transpath | oracle (repeat; default astar)")
+    p.add_argument("--batch-size", type=int, default=32, help="network batch size (default 32)")
+    p.add_argument("--workers", type=int, default=None, help="search processes (default: all cores)")
+    p.add_argument("--device", default="cpu", help="network device: cpu | cuda | cuda:N (default cpu)")
+    p.add_argument("--fast", action="store_true", help="bf16 inference (slightly less accurate)")
+    p.add_argument("--per-topology", type=int, default=None, metavar="N",
+                   help="only the first N tasks of each topology")
+    p.add_argument("--json", metavar="OUT.json", help="write the results as JSON (ratios as fractions)")
+    p.add_argument("--markdown", metavar="OUT.md", help="write the tables as Markdown")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from upathfinder.eval.evaluate import evaluate
+
+    result = evaluate(args.suite, args.planners or ["astar"], batch_size=args.batch_size, workers=args.workers,
+                      device=args.device, progress=not args.no_progress, per_topology=args.per_topology,
+                      fast=args.fast)
+    print(result.table(per_topology=True))
+    if args.json:
+        result.write_json(args.json)
+    if args.markdown:
+        result.write_markdown(args.markdown)
+    return 0

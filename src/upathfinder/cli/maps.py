@@ -1,0 +1,53 @@
+"""``upathfinder maps``: list the map generators or draw a sheet of samples from one."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("maps", help="list map generators or look at samples",
+                       description="Map generators (training sets and the ten UPF topologies).")
+    ms = p.add_subparsers(dest="maps_command", metavar="ACTION")
+    ms.required = True
+    ls = ms.add_parser("list", help="print the generator names (training, then UPF)")
+    ls.set_defaults(func=run)
+    s = ms.add_parser("sample", help="draw N samples of a generator to a PNG")
+    s.add_argument("generator", help="generator name (see `upathfinder maps list`)")
+    s.add_argument("--size", type=int, default=64, help="map side (default 64)")
+    s.add_argument("--n", type=int, default=16, help="number of samples (default 16)")
+    s.add_argument("--seed", type=int, default=0,
+                   help="seed of the first sample; sample k uses seed+k (default 0)")
+    s.add_argument("--png", required=True, help="output PNG")
+    s.add_argument("--cols", type=int, default=8, help="samples per row (default 8)")
+    s.set_defaults(func=run)
+    d = ms.add_parser("downsampling",
+                      help="draw source maps next to their 64/128 versions (the chosen rules)")
+    d.add_argument("--png", required=True, help="output PNG")
+    d.add_argument("--seed", type=int, default=0, help="which Baldur's Gate map (default 0)")
+    d.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from upathfinder.maps.registry import NAMES, TRAINING, UPF
+
+    if args.maps_command == "list":
+        extra = [n for n in NAMES if n not in TRAINING and n not in UPF]
+        print("training: " + ", ".join(TRAINING))
+        print("upf:      " + ", ".join(UPF))
+        print("other:    " + ", ".join(extra))
+        return 0
+    if args.maps_command == "downsampling":
+        from upathfinder.maps.sheet import downsampling_sheet
+
+        print(f"wrote {downsampling_sheet(args.png, seed=args.seed)}")
+        return 0
+    from upathfinder.maps.registry import get_generator
+    from upathfinder.maps.sheet import generator_sheet
+
+    get_generator(args.generator)  # unknown names fail here with the valid list
+    path = generator_sheet(args.generator, args.size, args.n, args.seed, args.png, ncols=args.cols)
+    print(f"wrote {path}")
+    return 0

@@ -1,0 +1,49 @@
+"""``upathfinder plan``: solve one task on a Moving AI map."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from upathfinder.cli.common import add_diagonal, cell
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plan", help="plan one path on a .map file",
+                       description="Plan one path on a Moving AI .map file and print the result.")
+    p.add_argument("map", help="Moving AI .map file")
+    p.add_argument("--start", type=cell, required=True, help="start cell ROW,COL")
+    p.add_argument("--goal", type=cell, required=True, help="goal cell ROW,COL")
+    p.add_argument("--planner", default="astar",
+                   help="astar | wastar:W | upath[:WEIGHTS] | transpath (default astar)")
+    add_diagonal(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object to stdout")
+    p.add_argument("--png", help="write a picture: expanded cells (magenta), path (green), start and goal")
+    p.add_argument("--device", default="cpu", help="device for learned planners (cpu | cuda)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from upathfinder.io.movingai import read_map
+    from upathfinder.planners import get_planner
+
+    grid = read_map(args.map)
+    planner = get_planner(args.planner, device=args.device)
+    result = planner.plan(grid, args.start, args.goal, diagonal=args.diagonal)
+    if args.png:
+        from upathfinder.viz import save_search_png
+
+        save_search_png(args.png, grid, result, args.start, args.goal,
+                        title=f"{args.planner}: cost {result.cost:.3f}, {result.expansions} expansions")
+    if args.json:
+        json.dump(result.to_json(), sys.stdout)
+        sys.stdout.write("\n")
+    elif result.found:
+        print(f"{args.planner}: found, cost {result.cost:.6f}, {len(result.path)} cells, "
+              f"{result.expansions} expansions, {result.generated} generated")
+    else:
+        print(f"{args.planner}: no path ({result.expansions} expansions)")
+    return 0

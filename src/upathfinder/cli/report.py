@@ -1,0 +1,45 @@
+"""``upathfinder report``: evaluate the paper's planners on a suite and write report.md, PNG figures and eval.json.
+
+Table 1 (A*, every shipped UPath model, WA* w = 2, 5, 10, TransPath, oracle) with the per-topology breakdown,
+the WA* frontier, the J(lambda) trade-off with crossovers, runtime against batch size (CPU, and CUDA when
+present), the ablation, the 128x128 transfer and Fig. 1-like pictures.
+
+Example:
+    upathfinder report --suite upf64 --out reports/upf64/ --per-topology 100 --batch-sizes 1,10,100
+"""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("report", help="write the evaluation report (Markdown + PNG figures + JSON)",
+                       description=__doc__.split("\n\nExample")[0].replace("``", ""))
+    p.add_argument("--suite", required=True, help="suite .npz file, or upf64 / upf128")
+    p.add_argument("--out", required=True, help="output folder (created)")
+    p.add_argument("--per-topology", type=int, default=None, metavar="N",
+                   help="only the first N tasks of each topology")
+    p.add_argument("--planners", nargs="+", default=None, metavar="NAME",
+                   help="Table 1 rows (default: A*, shipped UPath models, WA* 2/5/10, TransPath, oracle)")
+    p.add_argument("--batch-sizes", default="1,5,10,50,100,500",
+                   help="batch sizes of the runtime figure (default 1,5,10,50,100,500)")
+    p.add_argument("--batch-size", type=int, default=32, help="batch size of the main evaluation (default 32)")
+    p.add_argument("--timing-tasks", type=int, default=None, metavar="N",
+                   help="tasks timed per batch size (default: the largest batch size)")
+    p.add_argument("--workers", type=int, default=None, help="search processes (default: all cores)")
+    p.add_argument("--device", default="cpu", help="device of the main evaluation: cpu | cuda (default cpu)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from upathfinder.eval.report import run_report
+
+    path = run_report(args.suite, args.out, planners=args.planners, per_topology=args.per_topology,
+                      batch_sizes=args.batch_sizes, device=args.device, workers=args.workers,
+                      batch_size=args.batch_size, timing_tasks=args.timing_tasks, progress=not args.no_progress)
+    print(f"wrote {path}")
+    return 0

@@ -1,0 +1,62 @@
+"""``upathfinder scen``: solve a Moving AI scenario file and check it against the stored optimal lengths."""
+
+from __future__ import annotations
+
+import argparse
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from upathfinder.cli.common import add_diagonal
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("scen", help="solve a .scen file, compare with its optimal lengths",
+                       description="Solve every row of a Moving AI .scen file with A* and print per-bucket "
+                                   "agreement with the stored optimal lengths (computed under nocut).")
+    p.add_argument("scen", help="Moving AI version 1 .scen file")
+    p.add_argument("--map-dir", required=True, help="folder holding the scenario's .map files")
+    add_diagonal(p, default="nocut")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from upathfinder.core.astar import astar_batch
+    from upathfinder.errors import FormatError
+    from upathfinder.io.movingai import read_map, read_scen
+
+    rows = read_scen(args.scen)
+    if not rows:
+        raise FormatError(f"{args.scen}: no scenario rows")
+    by_map = defaultdict(list)
+    for r in rows:
+        by_map[r.map_name].append(r)
+    stats = defaultdict(lambda: [0, 0, 0.0])
+    for name, group in by_map.items():
+        path = Path(args.map_dir) / Path(name).name
+        grid = read_map(path)
+        if grid.shape != (group[0].height, group[0].width):
+            raise FormatError(f"{args.scen}:{group[0].line}: map {path} is {grid.shape[1]}x{grid.shape[0]}, "
+                              f"scenario says {group[0].width}x{group[0].height}")
+        res = astar_batch(grid, np.array([r.start for r in group]), np.array([r.goal for r in group]),
+                          diagonal=args.diagonal)
+        for r, cost in zip(group, res.cost):
+            # Tolerance: the printed length's rounding (half a unit in its last decimal).
+            err = abs(cost - r.optimal_length)
+            s = stats[r.bucket]
+            s[0] += 1
+            s[1] += int(err <= r.tolerance)
+            s[2] = max(s[2], err)
+    print(f"{'bucket':>6} {'tasks':>6} {'agree':>6} {'max |err|':>10}")
+    total = agree = 0
+    for b in sorted(stats):
+        n, a, e = stats[b]
+        total += n
+        agree += a
+        print(f"{b:>6} {n:>6} {a:>6} {e:>10.2e}")
+    print(f"{'all':>6} {total:>6} {agree:>6}   ({100.0 * agree / total:.2f}% agree, diagonal={args.diagonal})")
+    return 0 if agree == total else 1
+

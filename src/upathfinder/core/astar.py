@@ -1,0 +1,216 @@
+"""A* and Weighted A* on 8-connected grids, exact and reproducible (see docs/ARCHITECTURE.md)."""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from upathfinder.core._lazy import kernels as K
+from upathfinder.core.grid import Diagonal, check_cell, check_grid, diagonal_code
+from upathfinder.core.result import SearchResult
+from upathfinder.errors import InputError
+
+__all__ = ["astar", "astar_batch", "BatchResult", "check_heuristic", "check_weight"]
+
+_local = threading.local()
+
+
+def _workspace(cells: int):
+    # One set of buffers per thread and grid size: stamping makes reuse free, allocation is not.
+    cache = getattr(_local, "ws", None)
+    if cache is None:
+        cache = _local.ws = {}
+    ws = cache.get(cells)
+    if ws is None:
+        ws = cache[cells] = [K.new_workspace(cells), 0]
+    ws[1] += 1
+    return ws[0], ws[1]
+
+
+def _key_bits(grids: np.ndarray) -> int:
+    """Index bits of the packed heap key, after checking that q(g) of any path fits beside them."""
+    h, w = grids.shape[-2:]
+    cells = h * w
+    bits = K.key_bits(cells)
+    free = cells - int(np.count_nonzero(grids)) if grids.ndim == 2 else int((~grids).sum(axis=(1, 2)).max())
+    # A simple path visits each free cell at most once, so g <= sqrt(2) * free cells.
+    if (free * 1.4142135623730951 + 1.0) * K.QSCALE * (1 << bits) >= 2.0**62:
+        raise InputError(f"grid of {h}x{w} with {free} free cells is too large for "
+                         "exact tie keys (limit about 2^21 cells)")
+    return bits
+
+
+def check_weight(weight: float) -> float:
+    """Validate a WA* weight: a finite number >= 0 (1 = A*, 0 = Dijkstra order)."""
+    try:
+        w = float(weight)
+    except (TypeError, ValueError):
+        raise InputError(f"weight must be a number, got {weight!r}") from None
+    if not math.isfinite(w) or w < 0:
+        raise InputError(f"weight must be finite and >= 0, got {weight!r}")
+    return w
+
+
+def check_heuristic(heuristic: object, shape: tuple[int, ...], name: str = "heuristic") -> np.ndarray:
+    """Validate per-cell heuristic values: a real array of ``shape``, no NaN, no negative value.
+
+    ``+inf`` is allowed and prunes the cell (an admissible heuristic is inf only where the goal is
+    unreachable). Returns a C-contiguous float64 copy or view.
+    """
+    if not isinstance(heuristic, np.ndarray):
+        raise InputError(f"{name} must be a numpy array, got {type(heuristic).__name__}")
+    if heuristic.dtype.kind not in "fiu":
+        raise InputError(f"{name} must be a real-valued array, got dtype {heuristic.dtype}")
+    if heuristic.shape != tuple(shape):
+        raise InputError(f"{name} has shape {heuristic.shape}, expected {tuple(shape)}")
+    h = np.ascontiguousarray(heuristic, dtype=np.float64)
+    bad = np.isnan(h)
+    if bad.any():
+        at = tuple(int(x) for x in np.argwhere(bad)[0])
+        raise InputError(f"{name} has NaN at {at}")
+    neg = h < 0
+    if neg.any():
+        at = tuple(int(x) for x in np.argwhere(neg)[0])
+        raise InputError(f"{name} has a negative value {h[at]:g} at {at}")
+    return h
+
+
+def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuristic: np.ndarray | None = None,
+          weight: float = 1.0, diagonal: Diagonal | str = Diagonal.SQUEEZE, reopen: bool = False) -> SearchResult:
+    """Solve one task with A* (weight 1) or Weighted A* (f = g + weight·h).
+
+    Args:
+        grid: bool (H, W), True = obstacle.
+        start: (row, col) of a free cell.
+        goal: (row, col) of a free cell.
+        heuristic: None for octile, or float (H, W) per-cell values (``inf`` prunes a cell).
+        weight: WA* weight w >= 0.
+        diagonal: ``squeeze`` | ``cut`` | ``nocut``.
+        reopen: reopen closed nodes whose g improves (for inconsistent heuristics).
+
+    Returns:
+        SearchResult; an unreachable goal gives ``found=False`` and ``cost=inf``.
+
+    Example:
+        >>> import numpy as np
+        >>> g = np.zeros((3, 3), dtype=bool); g[1, 1] = True
+        >>> r = astar(g, (0, 0), (2, 2), diagonal="nocut")
+        >>> r.cost, r.path
+        (4.0, [(0, 0), (0, 1), (0, 2), (1, 2), (2, 2)])
+    """
+    grid = check_grid(grid)
+    s = check_cell(grid, start, "start")
+    t = check_cell(grid, goal, "goal")
+    w = check_weight(weight)
+    H, W = grid.shape
+    if heuristic is None:
+        hmode, harr = 0, np.zeros(1, dtype=np.float64)
+    else:
+        hmode, harr = 1, check_heuristic(heuristic, grid.shape).ravel()
+    blocked = grid.view(np.uint8).ravel()
+    ws, stamp = _workspace(H * W)
+    si, ti = s[0] * W + s[1], t[0] * W + t[1]
+    found, cost, exp, gen = K.astar_kernel(blocked, H, W, si, ti, hmode, harr, w, diagonal_code(diagonal),
+                                           bool(reopen), _key_bits(grid), *ws, stamp)
+    closed, parent = ws[2], ws[3]
+    closed_map = (closed == stamp).reshape(H, W)
+    if found:
+        rows, cols = np.divmod(K.trace_path(parent, si, ti), W)
+        path = list(zip(rows.tolist(), cols.tolist()))
+    else:
+        path = []
+    return SearchResult(bool(found), float(cost), path, int(exp), int(gen), closed_map)
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Per-task arrays from ``astar_batch``: cost (inf when not found), expansions, generated, found."""
+
+    cost: np.ndarray
+    expansions: np.ndarray
+    generated: np.ndarray
+    found: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.cost.shape[0])
+
+
+def _check_cells(cells: object, n: int, name: str) -> np.ndarray:
+    a = np.asarray(cells)
+    if a.ndim != 2 or a.shape != (n, 2) or a.dtype.kind not in "iu":
+        raise InputError(f"{name} must be an integer array of shape ({n}, 2), got {a.dtype} {a.shape}")
+    return np.ascontiguousarray(a, dtype=np.int64)
+
+
+def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heuristics: np.ndarray | None = None,
+                weight: float = 1.0, diagonal: Diagonal | str = Diagonal.SQUEEZE,
+                reopen: bool = False) -> BatchResult:
+    """Solve N tasks in one compiled call (no per-task Python work).
+
+    Args:
+        grids: bool (N, H, W), or (H, W) shared by every task.
+        starts: int (N, 2) (row, col).
+        goals: int (N, 2) (row, col).
+        heuristics: None (octile) or float (N, H, W) / (H, W) per-cell values.
+        weight: WA* weight.
+        diagonal: diagonal rule.
+        reopen: reopen closed nodes.
+
+    Returns:
+        BatchResult, identical task by task to ``astar``.
+
+    Example:
+        >>> import numpy as np
+        >>> g = np.zeros((4, 4, 4), dtype=bool)
+        >>> r = astar_batch(g, np.zeros((4, 2), int), np.full((4, 2), 3))
+        >>> r.expansions.tolist()
+        [3, 3, 3, 3]
+    """
+    if not isinstance(grids, np.ndarray) or grids.dtype != np.bool_ or grids.ndim not in (2, 3):
+        desc = f"{grids.dtype} {grids.shape}" if isinstance(grids, np.ndarray) else type(grids).__name__
+        raise InputError(f"grids must be a bool array (N, H, W) or (H, W), got {desc}")
+    g3 = grids[None] if grids.ndim == 2 else grids
+    n = int(np.asarray(starts).shape[0]) if np.ndim(starts) == 2 else -1
+    starts = _check_cells(starts, max(n, 0), "starts")
+    goals = _check_cells(goals, starts.shape[0], "goals")
+    n = starts.shape[0]
+    if g3.shape[0] not in (1, n):
+        raise InputError(f"grids has {g3.shape[0]} maps for {n} tasks")
+    H, W = g3.shape[1:]
+    if H == 0 or W == 0:
+        raise InputError(f"grids are empty: shape {grids.shape}")
+    idx = np.arange(n) if g3.shape[0] == n else np.zeros(n, dtype=np.int64)
+    for name, cells in (("start", starts), ("goal", goals)):
+        r, c = cells[:, 0], cells[:, 1]
+        oob = (r < 0) | (r >= H) | (c < 0) | (c >= W)
+        if oob.any():
+            j = int(np.argmax(oob))
+            raise InputError(f"task {j}: {name} ({r[j]}, {c[j]}) is out of bounds for a {H}x{W} grid")
+        hit = g3[idx, r, c]
+        if hit.any():
+            j = int(np.argmax(hit))
+            raise InputError(f"task {j}: {name} ({r[j]}, {c[j]}) is an obstacle")
+    w = check_weight(weight)
+    if heuristics is None:
+        hmode, harr = 0, np.zeros((1, 1), dtype=np.float64)
+    else:
+        hs = heuristics if isinstance(heuristics, np.ndarray) else np.asarray(heuristics)
+        h3 = hs[None] if hs.ndim == 2 else hs
+        if h3.ndim != 3 or h3.shape[0] not in (1, n):
+            raise InputError(f"heuristics must have shape ({n}, {H}, {W}) or ({H}, {W}), got {hs.shape}")
+        hmode = 1
+        harr = check_heuristic(h3, (h3.shape[0], H, W), "heuristics").reshape(h3.shape[0], H * W)
+    blocked = np.ascontiguousarray(g3).view(np.uint8).reshape(g3.shape[0], H * W)
+    cost = np.empty(n, dtype=np.float64)
+    exp = np.empty(n, dtype=np.int64)
+    gen = np.empty(n, dtype=np.int64)
+    found = np.empty(n, dtype=np.bool_)
+    if n:
+        bits = _key_bits(g3)
+        K.astar_batch_kernel(blocked, starts, goals, hmode, harr, w, diagonal_code(diagonal), bool(reopen),
+                             H, W, bits, cost, exp, gen, found)
+    return BatchResult(cost, exp, gen, found)

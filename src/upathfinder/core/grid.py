@@ -1,0 +1,105 @@
+"""Grids, cells, the diagonal rule and the octile heuristic (the conventions everything else shares)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from enum import Enum
+
+import numpy as np
+
+from upathfinder.errors import InputError
+
+__all__ = ["Diagonal", "SQRT2", "octile", "check_grid", "check_cell", "diagonal_code"]
+
+SQRT2 = math.sqrt(2.0)
+
+
+class Diagonal(str, Enum):
+    """Which diagonal moves are allowed between free cells (cost sqrt(2)).
+
+    Attributes:
+        SQUEEZE: only the target cell must be free (the UPath/TransPath rule; default).
+        CUT: at least one of the two side cells must be free (corner cutting).
+        NOCUT: both side cells must be free (the Moving AI benchmark rule).
+    """
+
+    SQUEEZE = "squeeze"
+    CUT = "cut"
+    NOCUT = "nocut"
+
+    @classmethod
+    def parse(cls, value: Diagonal | str) -> Diagonal:
+        """Accept an enum member or its name (case-insensitive); raise InputError otherwise."""
+        if isinstance(value, Diagonal):
+            return value
+        try:
+            return cls(str(value).lower())
+        except ValueError:
+            names = ", ".join(m.value for m in cls)
+            raise InputError(f"unknown diagonal rule {value!r} (expected one of: {names})") from None
+
+
+_CODES = {Diagonal.SQUEEZE: 0, Diagonal.CUT: 1, Diagonal.NOCUT: 2}
+
+
+def diagonal_code(value: Diagonal | str) -> int:
+    """The integer the compiled kernels take for a diagonal rule."""
+    return _CODES[Diagonal.parse(value)]
+
+
+def check_grid(grid: object, name: str = "grid") -> np.ndarray:
+    """Validate a grid: a 2-D numpy bool array (True = obstacle) with at least one cell.
+
+    Returns it C-contiguous. Integer/float 0-1 arrays are refused on purpose: silently casting
+    would hide an inverted convention (1 = free) that some datasets use.
+    """
+    if not isinstance(grid, np.ndarray):
+        raise InputError(f"{name} must be a numpy bool array, got {type(grid).__name__}")
+    if grid.dtype != np.bool_:
+        raise InputError(f"{name} must have dtype bool (True = obstacle), got {grid.dtype}")
+    if grid.ndim != 2:
+        raise InputError(f"{name} must be 2-D (H, W), got shape {grid.shape}")
+    if grid.shape[0] == 0 or grid.shape[1] == 0:
+        raise InputError(f"{name} is empty: shape {grid.shape}")
+    return np.ascontiguousarray(grid)
+
+
+def check_cell(grid: np.ndarray, cell: Sequence[int], name: str) -> tuple[int, int]:
+    """Validate a (row, col) cell: two integers, in bounds, on a free cell."""
+    try:
+        r, c = (int(v) for v in cell)
+        if any(float(v) != int(v) for v in cell):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a (row, col) pair of integers, got {cell!r}") from None
+    h, w = grid.shape
+    if not (0 <= r < h and 0 <= c < w):
+        raise InputError(f"{name} ({r}, {c}) is out of bounds for a {h}x{w} grid")
+    if grid[r, c]:
+        raise InputError(f"{name} ({r}, {c}) is an obstacle")
+    return r, c
+
+
+def octile(shape: tuple[int, int] | np.ndarray, goal: Sequence[int]) -> np.ndarray:
+    """Octile distance of every cell to ``goal``: sqrt(2)·min(dr, dc) + |dr - dc|.
+
+    Args:
+        shape: (H, W) or a grid whose shape is used.
+        goal: (row, col).
+
+    Returns:
+        float64 array (H, W).
+
+    Example:
+        >>> octile((2, 3), (0, 0)).round(3).tolist()
+        [[0.0, 1.0, 2.0], [1.0, 1.414, 2.414]]
+    """
+    if isinstance(shape, np.ndarray):
+        shape = shape.shape
+    h, w = int(shape[0]), int(shape[1])
+    gr, gc = int(goal[0]), int(goal[1])
+    dr = np.abs(np.arange(h, dtype=np.float64) - gr)[:, None]
+    dc = np.abs(np.arange(w, dtype=np.float64) - gc)[None, :]
+    lo = np.minimum(dr, dc)
+    return SQRT2 * lo + (np.maximum(dr, dc) - lo)

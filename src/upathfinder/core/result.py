@@ -1,0 +1,40 @@
+"""The result type every planner returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["SearchResult"]
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """Outcome of one search.
+
+    Attributes:
+        found: whether the goal was reached.
+        cost: path cost (sum of 1 and sqrt(2) steps, float64); ``inf`` when not found.
+        path: cells (row, col) from start to goal inclusive; empty when not found.
+        expansions: nodes closed when the goal was popped (start counted, goal not counted).
+        generated: pushes onto OPEN (the start, every new node, every improved g).
+        closed: bool (H, W) map of the expanded cells (for pictures).
+    """
+
+    found: bool
+    cost: float
+    path: list[tuple[int, int]]
+    expansions: int
+    generated: int
+    closed: np.ndarray = field(repr=False)
+
+    def to_json(self) -> dict:
+        """The ``upathfinder plan --json`` object."""
+        return {
+            "found": self.found,
+            "cost": self.cost if self.found else None,
+            "expansions": self.expansions,
+            "generated": self.generated,
+            "path": [[int(r), int(c)] for r, c in self.path],
+        }

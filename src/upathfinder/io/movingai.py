@@ -1,0 +1,177 @@
+"""Moving AI benchmark files: ``.map`` grids and ``version 1`` ``.scen`` scenarios.
+
+Moving AI writes cells as (x, y) = (col, row); upathfinder uses (row, col). The conversion happens here and only here.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from upathfinder.core.grid import check_grid
+from upathfinder.errors import FormatError
+from upathfinder.io.atomic import atomic_write_bytes
+
+__all__ = ["read_map", "write_map", "read_scen", "Scenario", "PASSABLE", "BLOCKED"]
+
+PASSABLE = frozenset(".GS")
+BLOCKED = frozenset("@OTW")
+
+
+def _lines(path: Path) -> list[str]:
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise FormatError(f"{path}: cannot read: {e.strerror}") from None
+    try:
+        text = raw.decode("ascii")
+    except UnicodeDecodeError as e:
+        line = raw[: e.start].count(b"\n") + 1
+        raise FormatError(f"{path}:{line}: not an ASCII text file") from None
+    return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+
+
+def read_map(path: str | os.PathLike) -> np.ndarray:
+    """Read a Moving AI ``.map`` file.
+
+    Passable: ``.``, ``G``, ``S``; blocked: ``@``, ``O``, ``T``, ``W``.
+
+    Returns:
+        bool (height, width), True = obstacle, row 0 = the first map line.
+
+    Raises:
+        FormatError: naming the file and line (bad header, short/long rows, unknown characters).
+
+    Example:
+        >>> import tempfile, os
+        >>> p = os.path.join(tempfile.mkdtemp(), "m.map")
+        >>> _ = open(p, "w").write("type octile\\nheight 1\\nwidth 3\\nmap\\n.@.\\n")
+        >>> read_map(p).tolist()
+        [[False, True, False]]
+    """
+    path = Path(path)
+    lines = _lines(path)
+    header: dict[str, str] = {}
+    i = 0
+    expected = ("type", "height", "width")
+    while i < len(lines) and lines[i].strip().lower() != "map":
+        line = lines[i].strip()
+        if line:
+            parts = line.split()
+            if len(parts) != 2 or parts[0].lower() not in expected:
+                raise FormatError(f"{path}:{i + 1}: bad header line {line!r} (expected 'type', 'height', "
+                                  "'width' lines, then 'map')")
+            header[parts[0].lower()] = parts[1]
+        i += 1
+    if i == len(lines):
+        raise FormatError(f"{path}: no 'map' line: not a Moving AI map file")
+    for key in ("height", "width"):
+        if key not in header:
+            raise FormatError(f"{path}: header has no '{key}' line")
+        if not header[key].isdigit() or int(header[key]) == 0:
+            raise FormatError(f"{path}: header {key} {header[key]!r} is not a positive integer")
+    h, w = int(header["height"]), int(header["width"])
+    rows = lines[i + 1:]
+    while rows and rows[-1].strip() == "":
+        rows.pop()
+    if len(rows) < h:
+        raise FormatError(f"{path}:{i + 2 + len(rows)}: only {len(rows)} map rows, header says height {h}")
+    if len(rows) > h and any(r.strip() for r in rows[h:]):
+        raise FormatError(f"{path}:{i + 2 + h}: more than {h} map rows")
+    grid = np.zeros((h, w), dtype=bool)
+    allowed = PASSABLE | BLOCKED
+    for r in range(h):
+        row = rows[r].rstrip("\n")
+        lineno = i + 2 + r
+        if len(row) != w:
+            raise FormatError(f"{path}:{lineno}: row has {len(row)} cells, header says width {w}")
+        bad = set(row) - allowed
+        if bad:
+            ch = sorted(bad)[0]
+            raise FormatError(f"{path}:{lineno}: unknown map character {ch!r} at column {row.index(ch)}")
+        grid[r] = np.frombuffer(row.encode("ascii"), dtype=np.uint8) == ord("@")
+        for ch in "OTW":
+            if ch in row:
+                grid[r] |= np.frombuffer(row.encode("ascii"), dtype=np.uint8) == ord(ch)
+    return grid
+
+
+def write_map(path: str | os.PathLike, grid: np.ndarray) -> None:
+    """Write a grid as a Moving AI ``.map`` (``@`` obstacle, ``.`` free), atomically."""
+    grid = check_grid(grid)
+    h, w = grid.shape
+    body = "\n".join("".join("@" if v else "." for v in row) for row in grid)
+    atomic_write_bytes(path, f"type octile\nheight {h}\nwidth {w}\nmap\n{body}\n".encode("ascii"))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One row of a ``.scen`` file, cells already converted to (row, col).
+
+    Attributes:
+        bucket: the file's bucket number.
+        map_name: the map file name as written in the file.
+        width: map width.
+        height: map height.
+        start: (row, col).
+        goal: (row, col).
+        optimal_length: the stored optimal length (computed by Moving AI under ``nocut``).
+        line: the line number in the file (1-based).
+        decimals: how many decimals the file printed for the length (its rounding is half a unit there).
+    """
+
+    bucket: int
+    map_name: str
+    width: int
+    height: int
+    start: tuple[int, int]
+    goal: tuple[int, int]
+    optimal_length: float
+    line: int
+    decimals: int = 8
+
+    @property
+    def tolerance(self) -> float:
+        """Half a unit of the last printed decimal: how far an exact length may be from the stored one."""
+        return 0.5 * 10.0 ** -self.decimals + 1e-9
+
+
+def read_scen(path: str | os.PathLike) -> list[Scenario]:
+    """Read a Moving AI ``version 1`` scenario file (nine tab- or space-separated columns).
+
+    Columns: bucket, map, width, height, start x, start y, goal x, goal y, optimal length.
+
+    Raises:
+        FormatError: naming the file and line.
+    """
+    path = Path(path)
+    lines = _lines(path)
+    if not lines or not lines[0].strip().lower().startswith("version"):
+        raise FormatError(f"{path}:1: expected a 'version 1' header, got {lines[0][:40]!r}" if lines else
+                          f"{path}: empty file")
+    version = lines[0].split()
+    if len(version) != 2 or version[1] not in ("1", "1.0"):
+        raise FormatError(f"{path}:1: unsupported scenario version {lines[0].strip()!r} (expected 'version 1')")
+    out = []
+    for n, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        cols = line.split("\t") if line.count("\t") == 8 else line.split()
+        if len(cols) != 9:
+            raise FormatError(f"{path}:{n}: expected 9 columns, got {len(cols)}")
+        try:
+            bucket, width, height, sx, sy, gx, gy = (int(cols[k]) for k in (0, 2, 3, 4, 5, 6, 7))
+            length = float(cols[8])
+        except ValueError:
+            raise FormatError(f"{path}:{n}: non-numeric field in {line.strip()!r}") from None
+        for name, x, y in (("start", sx, sy), ("goal", gx, gy)):
+            if not (0 <= x < width and 0 <= y < height):
+                raise FormatError(f"{path}:{n}: {name} ({x}, {y}) outside the {width}x{height} map")
+        if not length >= 0:
+            raise FormatError(f"{path}:{n}: negative optimal length {cols[8]!r}")
+        decimals = len(cols[8].strip().partition(".")[2])
+        out.append(Scenario(bucket, cols[1].strip(), width, height, (sy, sx), (gy, gx), length, n, decimals))
+    return out

@@ -1,0 +1,136 @@
+"""Batched cf inference: ``predict_cf(model, grids, goals) -> float32 (N, H, W)``.
+
+Example:
+    >>> import numpy as np
+    >>> from upathfinder.nn.weights import load_model
+    >>> cf = predict_cf(load_model("transpath"), np.zeros((2, 64, 64), bool), np.array([[0, 0], [63, 63]]))
+    >>> cf.shape, cf.dtype.name, bool(cf.min() >= 1e-9)
+    ((2, 64, 64), 'float32', True)
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+import numpy as np
+import torch
+
+from upathfinder.dataset import make_input
+from upathfinder.errors import InputError
+
+__all__ = ["predict_cf", "make_input", "resolve_device", "autocast_context", "cpu_has_native_bf16",
+           "CF_FLOOR"]
+
+CF_FLOOR = 1e-9
+
+
+def cpu_has_native_bf16() -> bool | None:
+    """Whether the CPU has bf16 arithmetic (AVX512-BF16 or AMX); None if unknown (no /proc/cpuinfo).
+
+    Without it, bf16 autocast on CPU is emulated and much slower than fp32 (measured ~12x for training this
+    network on an AVX2 machine), so ``fast=True`` / ``--bf16`` only pay off on GPUs and recent Xeons.
+
+    Example:
+        >>> cpu_has_native_bf16() in (True, False, None)
+        True
+    """
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("flags"):
+                    flags = set(line.split(":", 1)[1].split())
+                    return bool(flags & {"avx512_bf16", "amx_bf16"})
+    except OSError:
+        return None
+    return None
+
+
+def resolve_device(device: str | torch.device = "cpu") -> torch.device:
+    """``"auto"`` -> cuda if available else cpu; otherwise ``torch.device(device)`` (checked to exist).
+
+    Example:
+        >>> resolve_device("cpu").type
+        'cpu'
+    """
+    if isinstance(device, torch.device):
+        d = device
+    elif device in (None, "auto"):
+        d = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    else:
+        try:
+            d = torch.device(device)
+        except (RuntimeError, TypeError) as e:
+            raise InputError(f"bad device {device!r} ({e})") from None
+    if d.type == "cuda" and not torch.cuda.is_available():
+        raise InputError(f"device {device!r} requested but CUDA is not available")
+    return d
+
+
+def autocast_context(device: torch.device, enabled: bool):
+    """bf16 autocast on CPU and on CUDA GPUs that support it (fp16 otherwise); a no-op when disabled.
+
+    Example:
+        >>> with autocast_context(torch.device("cpu"), False):
+        ...     pass
+    """
+    if not enabled:
+        return contextlib.nullcontext()
+    if device.type == "cuda":
+        dt = torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
+        return torch.autocast("cuda", dtype=dt)
+    return torch.autocast(device.type, dtype=torch.bfloat16)
+
+
+def predict_cf(model, grids: np.ndarray, goals: np.ndarray, batch_size: int = 32,
+               device: str | torch.device = "cpu", fast: bool = False) -> np.ndarray:
+    """Predict the correction factor of every task.
+
+    Args:
+        model: a :class:`~upathfinder.nn.model.UPathNet`, or a weights name / path for
+        :func:`~upathfinder.nn.weights.load_model`.
+            The model is put in eval mode and moved to ``device`` (in place).
+        grids: bool ``(N, H, W)`` (True = obstacle), or a single ``(H, W)`` grid.
+        goals: int ``(N, 2)`` (row, col), or a single ``(2,)`` goal with a single grid.
+        batch_size: tasks per forward pass.
+        device: ``"cpu"``, ``"cuda"``, ``"cuda:1"``, ``"auto"``.
+        fast: bf16 autocast (CPU and CUDA; fp16 on CUDA without bf16). Slightly less accurate.
+
+    Returns:
+        float32 ``(N, H, W)`` (or ``(H, W)`` for a single task), clamped to ``>= 1e-9`` so ``h_oct / cf`` is
+        finite.
+
+    Raises:
+        InputError: bad shapes, goals out of bounds / on obstacles, sizes the network cannot take.
+
+    Example:
+        >>> import numpy as np
+        >>> predict_cf("transpath", np.zeros((64, 64), bool), np.array([5, 7])).shape
+        (64, 64)
+    """
+    if isinstance(model, str | bytes) or hasattr(model, "__fspath__"):
+        from upathfinder.nn.weights import load_model
+
+        model = load_model(model)
+    if int(batch_size) < 1:
+        raise InputError(f"batch_size must be >= 1, got {batch_size}")
+    g = np.asarray(grids)
+    q = np.asarray(goals)
+    single = g.ndim == 2
+    if single:
+        if q.shape != (2,):
+            raise InputError(f"a single (H, W) grid needs a single (2,) goal, got shape {q.shape}")
+        g, q = g[None], q[None]
+    x_all = make_input(g, q)
+    dev = resolve_device(device)
+    model.eval()
+    model.to(dev, memory_format=torch.channels_last)
+    # Validate the size once, with a clear message, before any work.
+    model.check_input(torch.empty((1, *x_all.shape[1:]), device="meta"))
+    out = np.empty((x_all.shape[0], *x_all.shape[2:]), dtype=np.float32)
+    with torch.inference_mode(), autocast_context(dev, fast):
+        for s in range(0, x_all.shape[0], int(batch_size)):
+            xb = torch.from_numpy(x_all[s:s + int(batch_size)]).to(dev, non_blocking=True)
+            xb = xb.contiguous(memory_format=torch.channels_last)
+            y = model(xb)[:, 0].float().clamp_min_(CF_FLOOR)
+            out[s:s + y.shape[0]] = y.cpu().numpy()
+    return out[0] if single else out

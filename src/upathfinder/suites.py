@@ -1,0 +1,151 @@
+"""Build task suites (UPF-64, UPF-128, or any generators) with worker processes and a progress bar.
+
+Task ``i`` of a topology is a pure function of ``(seed, topology, i)`` (see :mod:`upathfinder.tasks`), and the
+output order is fixed (topologies in the given order, then ``i``), so any number of workers gives the same
+file, byte for byte.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from upathfinder.core.grid import Diagonal
+from upathfinder.errors import InputError
+from upathfinder.io.suite import Suite, load_suite, save_suite
+from upathfinder.maps.registry import GENERATOR_VERSION, parse_names
+from upathfinder.progress import progress
+from upathfinder.tasks import DEFAULT_MAX_TRIES, make_task
+
+__all__ = ["build_suite", "NAMED_SUITES", "cache_dir", "named_suite_path", "ensure_named_suite"]
+
+#: Named suites: the paper's UPF-64 and UPF-128 (10 topologies x 2,000 tasks, seed 0, squeeze).
+NAMED_SUITES: dict[str, dict[str, object]] = {
+    "upf64": {"topologies": "upf", "size": 64, "per_topology": 2000, "seed": 0, "diagonal": "squeeze"},
+    "upf128": {"topologies": "upf", "size": 128, "per_topology": 2000, "seed": 0, "diagonal": "squeeze"},
+}
+_CHUNK = 50  # tasks per worker job: big enough to amortise pickling, small enough for a smooth bar
+
+
+def _chunk(name: str, size: int, seed: int, diagonal: str, max_tries: int, lo: int, hi: int):
+    tasks = [make_task(name, size, seed, i, diagonal=diagonal, max_tries=max_tries) for i in range(lo, hi)]
+    maps = np.stack([t.grid for t in tasks])
+    starts = np.array([t.start for t in tasks], dtype=np.int64)
+    goals = np.array([t.goal for t in tasks], dtype=np.int64)
+    cost = np.array([t.cost for t in tasks], dtype=np.float64)
+    return maps, starts, goals, cost
+
+
+def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_topology: int = 2000,
+                seed: int = 0, diagonal: Diagonal | str = Diagonal.SQUEEZE, workers: int = 1,
+                max_tries: int = DEFAULT_MAX_TRIES, show_progress: bool = True) -> Suite:
+    """Draw ``per_topology`` tasks of each topology and return them as a :class:`Suite`.
+
+    Args:
+        topologies: ``"upf"``, a comma list or a sequence of generator names.
+        size: map side (64 or 128 for UPF; any size the generators accept).
+        per_topology: tasks per topology.
+        seed: build seed (non-negative).
+        diagonal: the diagonal rule of h* and of the stored optimal costs.
+        workers: worker processes (1 = in this process). The result does not depend on it.
+        max_tries: map draws per task before failing with an error that names the generator.
+        show_progress: draw a progress bar on stderr.
+
+    Example:
+        >>> s = build_suite("perlin,tmp", size=64, per_topology=3, show_progress=False)
+        >>> len(s), s.topologies
+        (6, ('perlin', 'tmp'))
+    """
+    names = parse_names(topologies)
+    diag = Diagonal.parse(diagonal).value
+    if isinstance(size, bool) or not isinstance(size, int | np.integer) or size < 8:
+        raise InputError(f"size must be an integer >= 8, got {size!r}")
+    if isinstance(per_topology, bool) or not isinstance(per_topology, int | np.integer) or per_topology < 1:
+        raise InputError(f"per_topology must be an integer >= 1, got {per_topology!r}")
+    if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers < 1:
+        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
+    jobs = [(name, int(size), int(seed), diag, int(max_tries), lo, min(lo + _CHUNK, per_topology))
+            for name in names for lo in range(0, per_topology, _CHUNK)]
+    total = len(names) * per_topology
+    results = []
+    pool = None
+    if workers > 1:
+        # fork (where available) so scripts read from stdin or notebooks work too; the pool is started and
+        # fed before the progress bar exists, so no bar thread is alive at fork time
+        method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+        pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=mp.get_context(method))
+    try:
+        futures = [pool.submit(_chunk, *job) for job in jobs] if pool is not None else None
+        bar = progress(total=total, desc=f"suite {size}x{size}", unit="task",
+                       disable=None if show_progress else True)
+        try:
+            for k, job in enumerate(jobs):
+                results.append(futures[k].result() if futures is not None else _chunk(*job))
+                bar.update(job[6] - job[5])
+        finally:
+            bar.close()
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+    maps = np.concatenate([r[0] for r in results])
+    starts = np.concatenate([r[1] for r in results])
+    goals = np.concatenate([r[2] for r in results])
+    cost = np.concatenate([r[3] for r in results])
+    width = max(len(n) for n in names)
+    topology = np.array([job[0] for job in jobs for _ in range(job[5], job[6])], dtype=f"<U{width}")
+    return Suite(maps, starts, goals, topology, cost, diag, int(seed), GENERATOR_VERSION)
+
+
+def cache_dir() -> Path:
+    """``$UPATHFINDER_CACHE`` if set, else ``~/.cache/upathfinder`` (not created here).
+
+    Example:
+        >>> cache_dir().name in ("upathfinder", os.environ.get("UPATHFINDER_CACHE", "upathfinder").rstrip("/").split("/")[-1])
+        True
+    """
+    env = os.environ.get("UPATHFINDER_CACHE")
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "upathfinder"
+
+
+def named_suite_path(name: str) -> Path:
+    """Cache path of a named suite (``upf64``, ``upf128``); the generator version is in the file name.
+
+    Example:
+        >>> named_suite_path("upf64").name
+        'upf64-seed0-g1.npz'
+    """
+    spec = NAMED_SUITES.get(name)
+    if spec is None:
+        raise InputError(f"unknown named suite {name!r}; valid: {', '.join(NAMED_SUITES)}")
+    return cache_dir() / f"{name}-seed{spec['seed']}-g{GENERATOR_VERSION}.npz"
+
+
+def ensure_named_suite(name: str, *, workers: int | None = None, show_progress: bool = True) -> Path:
+    """Return the path of a named suite, building and caching it first if it is not there yet.
+
+    A cached file that fails validation is rebuilt. ``workers`` defaults to the CPU count (at most 8).
+
+    Example:
+        >>> p = ensure_named_suite("upf64")  # doctest: +SKIP
+    """
+    path = named_suite_path(name)
+    if path.is_file():
+        try:
+            load_suite(path)
+            return path
+        except ValueError:
+            pass  # damaged cache (e.g. an interrupted copy): rebuild below
+    spec = NAMED_SUITES[name]
+    if workers is None:
+        workers = max(1, min(8, os.cpu_count() or 1))
+    suite = build_suite(spec["topologies"], spec["size"], spec["per_topology"], spec["seed"],
+                        spec["diagonal"], workers=workers, show_progress=show_progress)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return save_suite(suite, path)
