@@ -185,7 +185,8 @@ def main() -> None:
         lines.append(f"\nMoving AI bg512 `AR0011SR` (512x512), its {bg[0]} scenarios, `nocut`: "
                      f"{bg[1] * 1e6:.0f} µs/task, {bg[2]:.0f} ns/expansion, median {bg[3]:.0f} expansions; "
                      f"full-map Dijkstra {bg[4] * 1e3:.2f} ms.")
-    lines.append(f"\nCold start in a fresh process (numba cache warm on disk): `import upathfinder` {imp * 1e3:.0f} ms, "
+    lines.append("\nCold start in a fresh process (numba cache warm on disk): "
+                 f"`import upathfinder` {imp * 1e3:.0f} ms, "
                  f"first `astar` call {first * 1e3:.0f} ms.")
     lines.append("\nTargets (issue 2): <= 30 µs median per 64x64 task, <= 100 ns per expansion, full-map Dijkstra "
                  "<= 0.35 ms at 64x64. python-pathfinding uses `DiagonalMovement.always` (= squeeze) and its "

@@ -107,7 +107,8 @@ def cache_dir() -> Path:
     """``$UPATHFINDER_CACHE`` if set, else ``~/.cache/upathfinder`` (not created here).
 
     Example:
-        >>> cache_dir().name in ("upathfinder", os.environ.get("UPATHFINDER_CACHE", "upathfinder").rstrip("/").split("/")[-1])
+        >>> env = os.environ.get("UPATHFINDER_CACHE", "upathfinder")
+        >>> cache_dir().name in ("upathfinder", env.rstrip("/").split("/")[-1])
         True
     """
     env = os.environ.get("UPATHFINDER_CACHE")
