@@ -22,28 +22,19 @@ runs on every task of the suite (that is what ``runtime_s`` times); the metrics 
 
 from __future__ import annotations
 
-import contextlib
 import datetime as _dt
-import json
 import math
-import multiprocessing as mp
 import os
-import platform
 import re
-import shutil
-import sys
-import tempfile
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass, field
-from pathlib import Path
+from collections.abc import Sequence
 
 import numpy as np
 
-from upathfinder.core.astar import astar_batch
 from upathfinder.errors import InputError
-from upathfinder.eval.metrics import aggregate, keep_mask, task_ratios
+from upathfinder.eval.metrics import keep_mask
+from upathfinder.eval.pool import SearchPool, default_workers
+from upathfinder.eval.results import RUNTIME_KEYS, EvalResult, PlannerRun, _device_label, machine_info
 from upathfinder.io.atomic import atomic_write_text
 from upathfinder.io.suite import Suite, load_suite
 from upathfinder.planners import AStarPlanner, LearnedPlanner, Planner, get_planner
@@ -52,24 +43,10 @@ from upathfinder.progress import progress as _progress
 __all__ = ["PlannerRun", "EvalResult", "Evaluator", "evaluate", "run_planners", "prepare_planners",
            "resolve_suite", "default_workers", "machine_info", "atomic_write_text", "RUNTIME_KEYS"]
 
-#: Keys of the ``all`` aggregate that only the whole-suite summary has.
-RUNTIME_KEYS = ("runtime_s", "predict_s", "search_s")
 _BLOCK_BYTES = 64 << 20  # heuristic maps per block: bounds memory (20k tasks of 128x128 would be 2.6 GB)
 _BLOCK_TASKS = 512  # ... and keeps the progress bar moving while a slow network predicts
 _DEVICE_RE = re.compile(r"^(cpu|auto|cuda(:\d+)?|mps)$")
 
-
-def default_workers() -> int:
-    """Worker processes used when none are given: every core this process may run on.
-
-    Example:
-        >>> default_workers() >= 1
-        True
-    """
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # macOS, Windows
-        return max(1, os.cpu_count() or 1)
 
 
 def resolve_suite(suite: Suite | str | os.PathLike, per_topology: int | None = None) -> tuple[Suite, str]:
@@ -103,420 +80,6 @@ def resolve_suite(suite: Suite | str | os.PathLike, per_topology: int | None = N
         s = s.select(per_topology=int(per_topology))
     return s, where
 
-
-def machine_info() -> dict:
-    """Where the numbers were measured: platform, CPU, core counts, library versions (torch not imported).
-
-    Example:
-        >>> sorted(machine_info())[:3]
-        ['cpu', 'cpu_count', 'gpu']
-    """
-    from importlib.metadata import PackageNotFoundError, version
-
-    def ver(pkg: str) -> str | None:
-        try:
-            return version(pkg)
-        except PackageNotFoundError:
-            return None
-
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    info = {"platform": platform.platform(), "python": platform.python_version(), "cpu": cpu,
-            "cpu_count": os.cpu_count(), "usable_cores": default_workers(), "numpy": np.__version__,
-            "numba": ver("numba"), "torch": ver("torch"), "gpu": None}
-    torch = sys.modules.get("torch")  # only ask about GPUs when torch is already loaded (it costs seconds)
-    if torch is not None and torch.cuda.is_available():
-        info["gpu"] = torch.cuda.get_device_name(0)
-    return info
-
-
-def _device_label(device: str) -> str:
-    if device.startswith("cuda"):
-        import torch
-
-        idx = torch.device(device).index or 0
-        return f"{device} ({torch.cuda.get_device_name(idx)})"
-    return device
-
-
-# ----------------------------------------------------------------------------------------------- workers
-
-_WORKER_MAPS: dict[str, np.ndarray] = {}
-
-
-def _open_mapped(path: str) -> np.ndarray:
-    a = _WORKER_MAPS.get(path)
-    if a is None:
-        # "c" (copy-on-write), not "r": numba types read-only arrays differently, and a second signature
-        # would be compiled (seconds) in every worker instead of loaded from the cache
-        a = _WORKER_MAPS[path] = np.load(path, mmap_mode="c")
-    return a
-
-
-def _rows(idx: np.ndarray) -> slice | np.ndarray:
-    # A contiguous run of tasks becomes a slice (a view, no copy): the usual case, runs go in file order.
-    if idx.size and int(idx[-1]) - int(idx[0]) == idx.size - 1 and np.all(np.diff(idx) == 1):
-        return slice(int(idx[0]), int(idx[-1]) + 1)
-    return idx
-
-
-def _search_job(maps_path: str, cells_path: str, idx: np.ndarray, h_path: str | None, h_lo: int, h_hi: int,
-                weight: float, diagonal: str):
-    """Worker side: one ``astar_batch`` call on tasks ``idx`` (heuristic rows ``h_lo:h_hi`` of ``h_path``)."""
-    live = {maps_path, cells_path, h_path}
-    for stale in [p for p in _WORKER_MAPS if p not in live]:
-        del _WORKER_MAPS[stale]  # files of a finished run: drop the mapping so the main process can delete it
-    sel = _rows(idx)
-    maps = _open_mapped(maps_path)[sel]
-    cells = _open_mapped(cells_path)[sel]
-    heur = None if h_path is None else _open_mapped(h_path)[h_lo:h_hi]
-    r = astar_batch(maps, cells[:, 0], cells[:, 1], heuristics=heur, weight=weight, diagonal=diagonal)
-    return r.cost, r.expansions, r.generated, r.found
-
-
-def _warm() -> int:
-    # Load the compiled kernels from numba's disk cache before any timing starts.
-    astar_batch(np.zeros((1, 2, 2), bool), np.zeros((1, 2), np.int64), np.ones((1, 2), np.int64))
-    return os.getpid()
-
-
-def _scratch_dir(nbytes: int) -> str:
-    # tmpfs when it has room (memory speed); else the temp folder, where the page cache serves the reads.
-    shm = "/dev/shm"
-    if os.path.isdir(shm):
-        try:
-            if shutil.disk_usage(shm).free > 4 * nbytes + (256 << 20):
-                return tempfile.mkdtemp(prefix="upathfinder-eval-", dir=shm)
-        except OSError:
-            pass
-    return tempfile.mkdtemp(prefix="upathfinder-eval-")
-
-
-class _SearchPool:
-    """Chunks of ``astar_batch`` calls, in this process (1 worker) or in spawned worker processes."""
-
-    def __init__(self, suite: Suite, workers: int):
-        self.suite = suite
-        self.workers = int(workers)
-        self.diagonal = suite.diagonal
-        self._pool = None
-        self._dir = None
-        self._hbuf = None
-        self._hcount = 0
-        if self.workers == 1:
-            _warm()  # the first kernel call loads it from numba's cache: not part of any planner's time
-        else:
-            try:
-                self._start()
-            except BaseException:
-                self.close()
-                raise
-
-    def _start(self) -> None:
-        n, h, w = self.suite.maps.shape
-        self._dir = _scratch_dir(n * h * w * 9)
-        self.maps_path = os.path.join(self._dir, "maps.npy")
-        self.cells_path = os.path.join(self._dir, "cells.npy")
-        np.save(self.maps_path, self.suite.maps)
-        np.save(self.cells_path, np.stack([self.suite.starts, self.suite.goals], axis=1))
-        # spawn, not fork: the parent may hold torch/OpenMP threads, which fork does not copy safely
-        self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"))
-        for f in [self._pool.submit(_warm) for _ in range(self.workers)]:
-            f.result()
-
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
-        self._hbuf = None
-        if self._dir is not None:
-            shutil.rmtree(self._dir, ignore_errors=True)
-            self._dir = None
-
-    def __enter__(self) -> _SearchPool:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def _heuristic_file(self, h: np.ndarray) -> tuple[str, int]:
-        """Copy a block of heuristic maps into the shared file (grown, under a new name, when too small)."""
-        m = h.shape[0]
-        if self._hbuf is None or self._hbuf[1].shape[0] < m:
-            self._hcount += 1
-            path = os.path.join(self._dir, f"heur{self._hcount}.npy")
-            buf = np.lib.format.open_memmap(path, mode="w+", dtype=np.float64, shape=(m, *h.shape[1:]))
-            if self._hbuf is not None:
-                with contextlib.suppress(OSError):  # Windows keeps mapped files; close() removes the folder
-                    os.unlink(self._hbuf[0])  # workers drop their mapping of it on their next job
-            self._hbuf = (path, buf)
-        self._hbuf[1][:m] = h
-        return self._hbuf[0], m
-
-    def search(self, idx: np.ndarray, heuristics: np.ndarray | None, weight: float,
-               out: dict[str, np.ndarray], pos: np.ndarray, on_chunk: Callable[[int], None]) -> None:
-        """Solve tasks ``idx`` (heuristic row i for task idx[i]); write results at rows ``pos`` of ``out``."""
-        m = idx.size
-        chunk = max(64, min(1024, math.ceil(m / (4 * self.workers))))
-        spans = [(a, min(a + chunk, m)) for a in range(0, m, chunk)]
-
-        def store(span, res):
-            rows = pos[span[0]:span[1]]
-            for key, arr in zip(("cost", "expansions", "generated", "found"), res, strict=True):
-                out[key][rows] = arr
-            on_chunk(span[1] - span[0])
-
-        if self._pool is None:
-            s = self.suite
-            for a, b in spans:
-                sel = _rows(idx[a:b])
-                h = None if heuristics is None else heuristics[a:b]
-                r = astar_batch(s.maps[sel], s.starts[sel], s.goals[sel], heuristics=h, weight=weight,
-                                diagonal=self.diagonal)
-                store((a, b), (r.cost, r.expansions, r.generated, r.found))
-            return
-        h_path = None
-        if heuristics is not None:
-            h_path, _ = self._heuristic_file(heuristics)
-        futures = {self._pool.submit(_search_job, self.maps_path, self.cells_path, idx[a:b], h_path, a, b,
-                                     weight, self.diagonal): (a, b) for a, b in spans}
-        try:
-            pending = set(futures)
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in done:
-                    store(futures[f], f.result())
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
-
-
-# ----------------------------------------------------------------------------------------------- results
-
-
-@dataclass
-class PlannerRun:
-    """One planner over a set of tasks: per-task arrays (task order of the run) and the timing split.
-
-    Attributes:
-        name: key (the name as given).
-        weight: WA* weight.
-        learned: a network predicted the heuristic.
-        cost, expansions, generated, found: per-task results (cost inf when not found).
-        predict_s: heuristic phase seconds (network incl. tensor preparation; 0 for octile planners).
-        search_s: search phase seconds (wall, all workers).
-        batch_size: prediction batch size.
-        device: where the heuristic phase ran.
-        weights: weights name of a learned planner, else None.
-    """
-
-    name: str
-    weight: float
-    learned: bool
-    cost: np.ndarray
-    expansions: np.ndarray
-    generated: np.ndarray
-    found: np.ndarray
-    predict_s: float = 0.0
-    search_s: float = 0.0
-    batch_size: int = 32
-    device: str = "cpu"
-    weights: str | None = None
-
-    @property
-    def runtime_s(self) -> float:
-        """predict_s + search_s."""
-        return self.predict_s + self.search_s
-
-
-def _pct(x: float | None, digits: int = 2) -> str:
-    return "n/a" if x is None else f"{100.0 * x:.{digits}f}"
-
-
-def _pm(mean: float | None, std: float | None) -> str:
-    return "n/a" if mean is None else f"{_pct(mean)} ± {_pct(std)}"
-
-
-@dataclass
-class EvalResult:
-    """The outcome of :func:`evaluate`: per-task arrays of every run and their aggregates.
-
-    Attributes:
-        suite: the evaluated suite (after ``per_topology``).
-        suite_path: where it came from (``<memory>`` for an in-memory Suite).
-        names: the requested planner keys, in order (the baseline is among them only if requested).
-        runs: every run by key, the ``astar`` baseline always included.
-        kept: bool (N,): tasks that enter the metrics.
-        batch_size, workers, device: settings of the run.
-        date: UTC time the run finished.
-    """
-
-    suite: Suite
-    suite_path: str
-    names: list[str]
-    runs: dict[str, PlannerRun]
-    kept: np.ndarray
-    batch_size: int
-    workers: int
-    device: str
-    device_label: str = "cpu"
-    date: str = ""
-    baseline: str = "astar"
-    _summary: dict = field(default_factory=dict, repr=False)
-
-    # per-task values over the kept tasks (the order of the suite)
-    @property
-    def topology(self) -> np.ndarray:
-        """Topology of each kept task."""
-        return self.suite.topology[self.kept]
-
-    @property
-    def topologies(self) -> tuple[str, ...]:
-        """Topologies with at least one kept task, in suite order."""
-        present = set(self.topology.tolist())
-        return tuple(t for t in self.suite.topologies if t in present)
-
-    def ratios(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(cost ratio, expansions ratio, optimal, found) per kept task; ratios NaN where not found.
-
-        Example:
-            >>> g = np.zeros((1, 8, 8), bool); g[0, :7, 4] = True  # a wall: A* needs more than h_oct
-            >>> st, go = np.array([[0, 0]]), np.array([[0, 7]])
-            >>> s = Suite(g, st, go, np.array(["a"]), astar_batch(g, st, go).cost)
-            >>> evaluate(s, ["astar"], workers=1, progress=False).ratios("astar")[0].tolist()
-            [1.0]
-        """
-        run, base = self.runs[name], self.runs[self.baseline]
-        k = self.kept
-        cr, er, opt = task_ratios(run.cost[k], run.expansions[k], run.found[k], base.cost[k],
-                                  base.expansions[k])
-        return cr, er, opt, run.found[k]
-
-    def summary(self, name: str) -> dict:
-        """``{"all": {...}, "per_topology": {topology: {...}}}`` as in the JSON (runtime only in ``all``)."""
-        if name not in self._summary:
-            cr, er, opt, found = self.ratios(name)
-            run = self.runs[name]
-            overall = aggregate(cr, er, opt, found)
-            overall.update(runtime_s=run.runtime_s, predict_s=run.predict_s, search_s=run.search_s)
-            topo = self.topology
-            per = {t: aggregate(cr[topo == t], er[topo == t], opt[topo == t], found[topo == t])
-                   for t in self.topologies}
-            self._summary[name] = {"all": overall, "per_topology": per}
-        return self._summary[name]
-
-    def to_json(self) -> dict:
-        """The ``upathfinder eval --json`` object (ratios as fractions, 1.0 = same as A*).
-
-        Example:
-            >>> g = np.zeros((1, 8, 8), bool); g[0, :7, 4] = True  # a wall: A* needs more than h_oct
-            >>> st, go = np.array([[0, 0]]), np.array([[0, 7]])
-            >>> s = Suite(g, st, go, np.array(["a"]), astar_batch(g, st, go).cost)
-            >>> j = evaluate(s, ["wastar:2"], workers=1, progress=False).to_json()
-            >>> j["suite"]["kept"], sorted(j["planners"]["wastar:2"])
-            (1, ['all', 'per_topology'])
-        """
-        s = self.suite
-        out = {
-            "suite": {"path": self.suite_path, "n": len(s), "kept": int(np.count_nonzero(self.kept)),
-                      "diagonal": s.diagonal},
-            "planners": {name: self.summary(name) for name in self.names},
-            "suite_info": {"seed": s.seed, "generator_version": s.generator_version, "shape": list(s.shape),
-                           "topologies": list(s.topologies),
-                           "dropped": int(len(s) - np.count_nonzero(self.kept))},
-            "planner_info": {name: {"weight": r.weight, "learned": r.learned, "weights": r.weights,
-                                    "device": r.device, "batch_size": r.batch_size}
-                             for name, r in self.runs.items() if name in self.names},
-            "baseline": {"name": self.baseline, "requested": self.baseline in self.names,
-                         "runtime_s": self.runs[self.baseline].runtime_s},
-            "device": self.device_label,
-            "batch_size": self.batch_size,
-            "workers": self.workers,
-            "machine": machine_info(),
-            "date": self.date,
-        }
-        return out
-
-    def write_json(self, path: str | os.PathLike) -> Path:
-        """Write :meth:`to_json` atomically (NaN never appears: missing values are ``null``)."""
-        return atomic_write_text(path, json.dumps(self.to_json(), indent=2, allow_nan=False) + "\n")
-
-    def _rows(self) -> list[list[str]]:
-        rows = []
-        for name in self.names:
-            a = self.summary(name)["all"]
-            rows.append([name, str(a["n"]), _pct(a["optimal_found"]),
-                         _pm(a["cost_ratio_mean"], a["cost_ratio_std"]),
-                         _pm(a["exp_ratio_mean"], a["exp_ratio_std"]), str(a["failures"]),
-                         f"{a['runtime_s']:.3f}", f"{a['predict_s']:.3f}", f"{a['search_s']:.3f}"])
-        return rows
-
-    _HEAD = ["planner", "n", "optimal found, %", "cost ratio, %", "expansions ratio, %", "failures",
-             "runtime, s", "predict, s", "search, s"]
-    _TOPO_HEAD = ["topology", "planner", "n", "optimal found, %", "cost ratio, %", "expansions ratio, %",
-                  "failures"]
-
-    def _topo_rows(self) -> list[list[str]]:
-        rows = []
-        for t in self.topologies:
-            for name in self.names:
-                a = self.summary(name)["per_topology"][t]
-                rows.append([t, name, str(a["n"]), _pct(a["optimal_found"]),
-                             _pm(a["cost_ratio_mean"], a["cost_ratio_std"]),
-                             _pm(a["exp_ratio_mean"], a["exp_ratio_std"]), str(a["failures"])])
-        return rows
-
-    def _header_line(self) -> str:
-        k = int(np.count_nonzero(self.kept))
-        return (f"suite {self.suite_path}: {len(self.suite)} tasks, {k} kept, {self.suite.shape[0]}x"
-                f"{self.suite.shape[1]}, diagonal {self.suite.diagonal}; device {self.device_label}, "
-                f"batch {self.batch_size}, {self.workers} search worker(s); ratios vs A* in % (100 = A*)")
-
-    def table(self, per_topology: bool = False) -> str:
-        """The paper-style table as plain text (percentages; mean ± std), optionally the per-topology one.
-
-        Example:
-            >>> g = np.zeros((1, 8, 8), bool); g[0, :7, 4] = True  # a wall: A* needs more than h_oct
-            >>> st, go = np.array([[0, 0]]), np.array([[0, 7]])
-            >>> s = Suite(g, st, go, np.array(["a"]), astar_batch(g, st, go).cost)
-            >>> evaluate(s, ["astar"], workers=1, progress=False).table().splitlines()[3].split()[:3]
-            ['astar', '1', '100.00']
-        """
-        text = self._header_line() + "\n" + _text_table(self._HEAD, self._rows())
-        if per_topology:
-            text += "\n\nper topology\n" + _text_table(self._TOPO_HEAD, self._topo_rows())
-        return text
-
-    def markdown(self) -> str:
-        """The overall and per-topology tables in Markdown."""
-        return (f"{self._header_line()}\n\n{_md_table(self._HEAD, self._rows())}\n\n### Per topology\n\n"
-                f"{_md_table(self._TOPO_HEAD, self._topo_rows())}\n")
-
-    def write_markdown(self, path: str | os.PathLike) -> Path:
-        """Write :meth:`markdown` atomically."""
-        return atomic_write_text(path, self.markdown())
-
-
-def _text_table(head: list[str], rows: list[list[str]]) -> str:
-    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
-    lines = ["  ".join(c.ljust(w) if i < 2 and not c[:1].isdigit() else c.rjust(w)
-                       for i, (c, w) in enumerate(zip(r, widths, strict=True))) for r in [head, *rows]]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
-
-
-def _md_table(head: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines)
 
 
 # ----------------------------------------------------------------------------------------------- running
@@ -567,7 +130,7 @@ class Evaluator:
         self.workers = default_workers() if workers is None else _check_int(workers, "workers")
         self.show_progress = show_progress
         self._warm: dict[int, Planner] = {}
-        self._pool = _SearchPool(suite, self.workers)
+        self._pool = SearchPool(suite, self.workers)
 
     def close(self) -> None:
         """Stop the workers and delete the shared files."""
@@ -719,3 +282,4 @@ def run_planners(ev: Evaluator, planners: Sequence[Planner], *, batch_size: int 
     date = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     where = suite_path or s.source or "<memory>"
     return EvalResult(s, where, names, runs, kept, batch_size, ev.workers, device, label, date)
+
