@@ -49,6 +49,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--no-skips", dest="skips", action="store_false", help="TransPath (no skip connections)")
     m.add_argument("--skip-gate", action="store_true", help="zero-initialised learnable scalar per skip")
     m.add_argument("--no-mask", action="store_true", help="ablation: plain MSE over all cells")
+    m.add_argument("--loss", choices=["l2", "l2+inv-cf"],
+                   help="l2 (default, the paper's) | l2+inv-cf: half weighted by 1/max(cf*, 0.05)")
+    m.add_argument("--octile-plane", action="store_true",
+                   help="extra input plane: octile distance to the goal (computed inside the net)")
+    m.add_argument("--ema-decay", type=float,
+                   help="weight averaging for validation and the saved weights (default 0 = off)")
     m.add_argument("--warm-start", help="'transpath' or a weights path")
     m.add_argument("--hidden", type=int, help="width (default 64)")
     m.add_argument("--stages", type=int, help="down/up stages (default log2(size/8))")
@@ -74,6 +80,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="steps between metrics records (default 10)")
     r.add_argument("--eval-tasks", type=int,
                    help="planning-metric tasks at each validation (default 32, 0 = off)")
+    r.add_argument("--probe-suite", help="planning probe at every validation on this suite (e.g. upf64)")
+    r.add_argument("--probe-per-topology", type=int, help="probe tasks per topology (default 20)")
     r.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -82,7 +90,7 @@ def config_from_args(args: argparse.Namespace):
     """Build a :class:`upathfinder.nn.train.TrainConfig` from parsed options (unset options keep the defaults)."""
     from upathfinder.nn.train import TrainConfig
 
-    kw = {k: v for k, v in vars(args).items() if k not in ("func", "command", "threads")}
+    kw = {k: v for k, v in vars(args).items() if k not in ("func", "command")}
     kw = {_RENAME.get(k, k): v for k, v in kw.items()}
     return TrainConfig(**kw)
 
@@ -91,10 +99,6 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
-    import torch
-
-    if getattr(args, "threads", None):
-        torch.set_num_threads(int(args.threads))
     from upathfinder.nn.train import train
 
     summary = train(config_from_args(args))

@@ -32,7 +32,7 @@ from torch import nn
 
 from upathfinder.errors import InputError
 
-__all__ = ["ModelConfig", "UPathNet", "build_pos_grid", "from_transpath", "count_parameters"]
+__all__ = ["ModelConfig", "UPathNet", "build_pos_grid", "from_transpath", "count_parameters", "octile_plane"]
 
 
 @dataclass
@@ -59,6 +59,9 @@ class ModelConfig:
     skip_gate: bool = field(default=False, metadata={
         "help": "multiply each skip by a learnable scalar initialised to 0 (exact TransPath warm start)"})
     in_channels: int = field(default=2, metadata={"help": "input planes: obstacle map and goal one-hot"})
+    octile_plane: bool = field(default=False, metadata={
+        "help": "append a plane computed from the goal plane: octile distance to the goal / max(H, W), so the "
+                "net learns the correction rather than the distance (input stays (N, in_channels, H, W))"})
     norm_groups: int = field(default=32, metadata={"help": "GroupNorm groups (must divide hidden)"})
     pos_size: int = field(default=8, metadata={
         "help": "side of the stored positional grid (TransPath: 8); other bottleneck sizes recompute it"})
@@ -115,6 +118,28 @@ def build_pos_grid(h: int, w: int) -> torch.Tensor:
     return torch.from_numpy(np.concatenate([g, 1.0 - g], axis=-1))
 
 
+def octile_plane(goal: torch.Tensor) -> torch.Tensor:
+    """Octile distance to the goal of a one-hot goal plane ``(N, H, W)``, divided by ``max(H, W)``: ``(N, 1, H, W)``.
+
+    Computed with sums (not argmax) so it is plain arithmetic in an exported graph and exact for a one-hot plane.
+
+    Example:
+        >>> g = torch.zeros(1, 4, 4); g[0, 0, 0] = 1
+        >>> round(float(octile_plane(g)[0, 0, 3, 3]) * 4, 4)   # 3 diagonal steps
+        4.2426
+    """
+    n, h, w = goal.shape
+    rows = torch.arange(h, dtype=goal.dtype, device=goal.device)
+    cols = torch.arange(w, dtype=goal.dtype, device=goal.device)
+    r = (goal.sum(2) * rows).sum(1)
+    c = (goal.sum(1) * cols).sum(1)
+    dr = (rows[None, :] - r[:, None]).abs()[:, :, None]
+    dc = (cols[None, :] - c[:, None]).abs()[:, None, :]
+    lo = torch.minimum(dr, dc)
+    d = (2.0 ** 0.5 - 1.0) * lo + torch.maximum(dr, dc)
+    return (d / float(max(h, w)))[:, None]
+
+
 def _norm(channels: int, groups: int) -> nn.GroupNorm:
     return nn.GroupNorm(num_groups=groups, num_channels=channels, eps=1e-6, affine=True)
 
@@ -164,7 +189,7 @@ class Encoder(nn.Module):
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
-        self.layers = nn.ModuleList([nn.Conv2d(cfg.in_channels, cfg.hidden, 5, 1, 2)])
+        self.layers = nn.ModuleList([nn.Conv2d(cfg.in_channels + int(cfg.octile_plane), cfg.hidden, 5, 1, 2)])
         for _ in range(cfg.stages):
             self.layers.append(nn.Sequential(ResnetBlock(cfg.hidden, cfg.dropout, cfg.norm_groups),
                                              Downsample(cfg.hidden)))
@@ -330,6 +355,8 @@ class UPathNet(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         self.check_input(x)
         cfg = self.config
+        if cfg.octile_plane:
+            x = torch.cat([x, octile_plane(x[:, 1].float()).to(x.dtype)], dim=1)
         feats = self.encoder(x)
         z = self.transformer(self.pos(feats[-1]))
         gates = getattr(self, "skip_gates", None)

@@ -41,280 +41,37 @@ import hashlib
 import json
 import math
 import os
-import signal
 import sys
-import threading
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import fields
 from pathlib import Path
 
-import numpy as np
 import torch
-import torch.distributed as dist
 
-from upathfinder.dataset import LabelledDataset, val_seed
+from upathfinder.dataset import LabelledDataset
 from upathfinder.errors import InputError
-from upathfinder.io.atomic import atomic_open
+from upathfinder.nn.budget import fit_to_budget
+from upathfinder.nn.checkpoint import (
+    CHECKPOINT,
+    Ema,
+    _atomic_torch_save,
+    _rng_state,
+    _set_rng_state,
+    _truncate_metrics,
+    load_checkpoint,
+)
 from upathfinder.nn.data import BatchDataset, rank_batches
-from upathfinder.nn.infer import autocast_context, cpu_has_native_bf16, resolve_device
-from upathfinder.nn.model import ModelConfig, UPathNet, count_parameters, from_transpath
+from upathfinder.nn.dist import _Dist, _GracefulStop
+from upathfinder.nn.infer import autocast_context, cpu_has_native_bf16
+from upathfinder.nn.model import UPathNet, count_parameters, from_transpath
+from upathfinder.nn.probe import make_probe, run_probe
+from upathfinder.nn.train_config import PRECISION_FIELDS, RUN_CONTROL_FIELDS, TrainConfig, default_lr
+from upathfinder.nn.validate import _Validator, cf_loss, masked_l2
 from upathfinder.nn.weights import load_model, save_model
 
 __all__ = ["TrainConfig", "train", "masked_l2", "default_lr", "weights_digest", "RUN_CONTROL_FIELDS",
            "CHECKPOINT"]
 
-CHECKPOINT = "checkpoint.pt"
-#: Fields that may differ between a run and its resumption (they do not change what is computed).
-RUN_CONTROL_FIELDS = frozenset({"out", "resume", "device", "num_workers", "checkpoint_every_s", "progress",
-                                "channels_last",
-                                "time_budget_s", "budget_mode", "log_every_steps"})
-
-
-def _h(text: str, default=None, **kw):
-    return field(default=default, metadata={"help": text}, **kw)
-
-
-@dataclass
-class TrainConfig:
-    """Every setting of a training run (saved as ``OUT/config.json``).
-
-    Example:
-        >>> TrainConfig(out="/tmp/x").resolved_lr()
-        0.008
-        >>> TrainConfig(out="/tmp/x", batch_size=64).resolved_lr()
-        0.001
-    """
-
-    out: str = _h("output directory (config.json, metrics.jsonl, checkpoint.pt, best/last weights)",
-                  "runs/upath")
-    data: str = _h("map generator of the training and validation data (upathfinder.maps.registry)", "beta-figures")
-    size: int = _h("map side in cells", 64)
-    samples: int = _h("distinct training items (one epoch)", 512_000)
-    val_samples: int = _h("validation items (disjoint seed: seed + 1_000_003)", 1024)
-    epochs: int = _h("epochs over the training items", 50)
-    batch_size: int = _h("global batch size (split over DDP ranks)", 512)
-    lr: float | None = _h("OneCycle max lr; None = 8e-3 * min(1, batch_size / 512)", None)
-    optimizer: str = _h("adam | adamw", "adam")
-    weight_decay: float = _h("weight decay (adamw: decoupled)", 0.0)
-    pct_start: float = _h("OneCycle warm-up fraction", 0.3)
-    grad_clip: float = _h("max gradient norm (0 = off)", 1.0)
-    max_steps: int | None = _h("cap on the total optimizer steps (the schedule is sized to it)", None)
-    hidden: int = _h("network width", 64)
-    stages: int | None = _h("down/up stages; None = log2(size / 8) (8x8 bottleneck)", None)
-    attn_blocks: int = _h("transformer blocks", 4)
-    heads: int = _h("attention heads", 4)
-    dropout: float = _h("dropout", 0.15)
-    skips: bool = _h("UPath skip connections (False = TransPath)", True)
-    skip_gate: bool = _h("zero-initialised learnable scalar per skip", False)
-    no_mask: bool = _h("ablation: plain MSE over all cells instead of the masked L2", False)
-    warm_start: str | None = _h("None | 'transpath' | a weights path: initial weights (skip gates at 0)",
-                                None)
-    bf16: bool = _h("bf16 autocast (CUDA AMP / CPU autocast)", False)
-    channels_last: bool | None = _h("channels_last memory format; None = auto (CUDA: on; CPU: off, measured "
-                                    "slower for training on AVX2 CPUs)", None)
-    device: str = _h("cpu | cuda | cuda:N | auto", "auto")
-    num_workers: int = _h("DataLoader workers building batches; -1 = auto (cuda: all cores but one, cpu: 0)",
-                          -1)
-    seed: int = _h("seed of data, order, init and dropout", 0)
-    checkpoint_every_s: float = _h("seconds between checkpoints", 120.0)
-    val_every_steps: int = _h("steps between validations (also at the end)", 500)
-    log_every_steps: int = _h("steps between metrics.jsonl training records", 10)
-    eval_tasks: int = _h("validation tasks for the planning metric (A* expansions ratio); 0 = off", 32)
-    time_budget_s: float | None = _h("stop cleanly after this much training wall time (summed over resumes)",
-                                     None)
-    budget_mode: str = _h("'fit': size the schedule to the budget from measured step time; 'stop': only stop",
-                          "fit")
-    resume: bool = _h("continue from OUT/checkpoint.pt", False)
-    progress: bool = _h("show a progress bar", True)
-
-    def __post_init__(self) -> None:
-        pos = {"size": self.size, "samples": self.samples, "epochs": self.epochs,
-               "batch_size": self.batch_size, "val_every_steps": self.val_every_steps,
-               "log_every_steps": self.log_every_steps}
-        for k, v in pos.items():
-            if int(v) < 1:
-                raise InputError(f"TrainConfig: {k}={v} must be >= 1")
-        if self.samples < self.batch_size:
-            raise InputError(f"TrainConfig: samples={self.samples} < batch_size={self.batch_size}")
-        if self.val_samples < 0 or self.eval_tasks < 0:
-            raise InputError("TrainConfig: val_samples and eval_tasks must be >= 0")
-        if self.optimizer not in ("adam", "adamw"):
-            raise InputError(f"TrainConfig: optimizer={self.optimizer!r} (use adam or adamw)")
-        if self.budget_mode not in ("fit", "stop"):
-            raise InputError(f"TrainConfig: budget_mode={self.budget_mode!r} (use fit or stop)")
-        if self.lr is not None and not self.lr > 0:
-            raise InputError(f"TrainConfig: lr={self.lr} must be > 0")
-        if self.max_steps is not None and self.max_steps < 1:
-            raise InputError(f"TrainConfig: max_steps={self.max_steps} must be >= 1")
-        if self.time_budget_s is not None and not self.time_budget_s > 0:
-            raise InputError(f"TrainConfig: time_budget_s={self.time_budget_s} must be > 0")
-        self.model_config()  # fail early on a bad architecture
-
-    def resolved_lr(self) -> float:
-        """The OneCycle max lr actually used."""
-        if self.lr is not None:
-            return float(self.lr)
-        return 8e-3 * min(1.0, self.batch_size / 512)
-
-    def resolved_channels_last(self, device: torch.device) -> bool:
-        """channels_last unless set: on for CUDA, off for CPU (fp32 training measured ~10-25% slower with it)."""
-        if self.channels_last is not None:
-            return bool(self.channels_last)
-        return device.type == "cuda"
-
-    def resolved_stages(self) -> int:
-        if self.stages is not None:
-            return int(self.stages)
-        s = self.size // 8
-        if self.size % 8 or s & (s - 1):
-            raise InputError(f"TrainConfig: size={self.size} is not 8 * 2**k; give stages explicitly")
-        return int(math.log2(s))
-
-    def model_config(self) -> ModelConfig:
-        return ModelConfig(hidden=self.hidden, stages=self.resolved_stages(), attn_blocks=self.attn_blocks,
-                           heads=self.heads, dropout=self.dropout, skips=self.skips, skip_gate=self.skip_gate,
-                           norm_groups=min(32, self.hidden))
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> TrainConfig:
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise InputError(f"TrainConfig: unknown key(s) {unknown}")
-        return cls(**d)
-
-
-def default_lr(batch_size: int) -> float:
-    """``8e-3 * min(1, batch_size / 512)``.
-
-    Example:
-        >>> default_lr(128)
-        0.002
-    """
-    return 8e-3 * min(1.0, batch_size / 512)
-
-
-def masked_l2(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor,
-              no_mask: bool = False) -> torch.Tensor:
-    """``sum(mask * (pred - target)**2) / sum(mask)`` over the batch (plain MSE with ``no_mask``).
-
-    Obstacle and goal cells (mask 0) contribute nothing, so their predictions never change the loss.
-
-    Example:
-        >>> p = torch.tensor([[0.5, 0.0]]); t = torch.tensor([[1.0, 1.0]]); m = torch.tensor([[1.0, 0.0]])
-        >>> float(masked_l2(p, t, m))
-        0.25
-    """
-    d2 = (pred.float() - target.float()) ** 2
-    if no_mask:
-        return d2.mean()
-    m = mask.float()
-    return (d2 * m).sum() / m.sum().clamp_min(1.0)
-
-
-# -----------------------------------------------------------------------------------------------------------
-# utils
-
-class _Dist:
-    def __init__(self, device_arg: str):
-        self.world = int(os.environ.get("WORLD_SIZE", "1"))
-        self.rank = int(os.environ.get("RANK", "0"))
-        self.local_rank = int(os.environ.get("LOCAL_RANK", "0"))
-        self.enabled = self.world > 1
-        dev = resolve_device(device_arg)
-        if dev.type == "cuda" and self.enabled:
-            dev = torch.device("cuda", self.local_rank)
-            torch.cuda.set_device(dev)
-        self.device = dev
-        self.owns_group = False
-        if self.enabled and not dist.is_initialized():
-            dist.init_process_group("nccl" if dev.type == "cuda" else "gloo")
-            self.owns_group = True
-
-    @property
-    def _comm_device(self) -> torch.device:
-        # NCCL only moves CUDA tensors; gloo wants CPU ones.
-        return self.device if self.device.type == "cuda" else torch.device("cpu")
-
-    @property
-    def main(self) -> bool:
-        return self.rank == 0
-
-    def broadcast_flags(self, flags: list[float]) -> list[float]:
-        if not self.enabled:
-            return flags
-        t = torch.tensor(flags, dtype=torch.float64, device=self._comm_device)
-        dist.broadcast(t, 0)
-        return t.tolist()
-
-    def max(self, v: float) -> float:
-        if not self.enabled:
-            return v
-        t = torch.tensor([v], dtype=torch.float64, device=self._comm_device)
-        dist.all_reduce(t, op=dist.ReduceOp.MAX)
-        return float(t.item())
-
-    def gather(self, obj):
-        if not self.enabled:
-            return [obj]
-        out = [None] * self.world
-        dist.all_gather_object(out, obj)
-        return out
-
-    def barrier(self) -> None:
-        if self.enabled:
-            dist.barrier()
-
-    def close(self) -> None:
-        if self.owns_group and dist.is_initialized():
-            dist.destroy_process_group()
-
-
-def _atomic_torch_save(obj, path: Path) -> None:
-    with atomic_open(path, "wb") as fh:
-        torch.save(obj, fh)
-
-
-def _rng_state(device: torch.device) -> dict:
-    st = {"cpu": torch.get_rng_state()}
-    if device.type == "cuda":
-        st["cuda"] = torch.cuda.get_rng_state(device)
-    return st
-
-
-def _set_rng_state(st: dict, device: torch.device) -> None:
-    torch.set_rng_state(st["cpu"])
-    if device.type == "cuda" and "cuda" in st:
-        torch.cuda.set_rng_state(st["cuda"], device)
-
-
-class _GracefulStop:
-    """SIGTERM (``kill PID``, torchrun shutdown) asks the loop to stop after the current step, checkpoint and
-    write weights; a second SIGTERM aborts at once. SIGINT keeps its default (it also reaches DataLoader workers)."""
-
-    def __init__(self):
-        self.hit = False
-        self._old = None
-
-    def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGTERM, self._handler)
-        return self
-
-    def _handler(self, signum, frame):
-        if self.hit:
-            raise KeyboardInterrupt("second SIGTERM")
-        self.hit = True
-        print("[train] SIGTERM: stopping after this step (checkpoint + weights); send again to abort",
-              file=sys.stderr, flush=True)
-
-    def __exit__(self, *exc):
-        if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
-        return False
 
 
 def _log(msg: str, bar=None) -> None:
@@ -345,111 +102,6 @@ def _build_model(cfg: TrainConfig) -> UPathNet:
     return model
 
 
-class _Validator:
-    """Fixed validation set (built once, kept in memory) + planning metric on its first ``eval_tasks``
-    tasks."""
-
-    def __init__(self, cfg: TrainConfig, device: torch.device):
-        self.cfg = cfg
-        self.device = device
-        self.channels_last = cfg.resolved_channels_last(device)
-        self.n = cfg.val_samples
-        self.batches = []
-        if self.n == 0:
-            return
-        ds = LabelledDataset(cfg.data, cfg.size, cfg.val_samples, val_seed(cfg.seed))
-        bs = max(1, min(cfg.batch_size, 256))
-        for s in range(0, self.n, bs):
-            x, y, m, g, q = ds.get_batch(range(s, min(self.n, s + bs)), with_tasks=True)
-            self.batches.append((torch.from_numpy(x), torch.from_numpy(y), torch.from_numpy(m), g, q))
-        self.tasks = None
-        k = min(cfg.eval_tasks, self.n)
-        if k:
-            try:
-                self.tasks = self._make_tasks(k)
-            except ImportError:  # planner not available in this build: skip the metric
-                self.tasks = None
-
-    def _make_tasks(self, k: int):
-        from upathfinder.core.astar import astar_batch
-        from upathfinder.core.dijkstra import dijkstra_batch
-
-        grids = np.concatenate([b[3] for b in self.batches])[:k]
-        goals = np.concatenate([b[4] for b in self.batches])[:k]
-        hstar = dijkstra_batch(grids, goals, diagonal="squeeze")
-        starts = np.empty((k, 2), dtype=np.int64)
-        for j in range(k):
-            h = hstar[j]
-            ok = np.isfinite(h) & ~grids[j] & (h > 0)
-            vals = h[ok]
-            far = ok & (h >= np.quantile(vals, 0.7))
-            cells = np.argwhere(far)
-            rng = np.random.default_rng(np.random.SeedSequence([val_seed(self.cfg.seed), j, 1]))
-            starts[j] = cells[rng.integers(len(cells))]
-        base = astar_batch(grids, starts, goals, diagonal="squeeze")
-        return {"grids": grids, "goals": goals, "starts": starts, "base": base, "astar_batch": astar_batch}
-
-    @torch.no_grad()
-    def __call__(self, model: UPathNet) -> dict:
-        if not self.batches:
-            return {}
-        was = model.training
-        model.eval()
-        tot, cnt, mae, preds = 0.0, 0.0, 0.0, []
-        for x, y, m, _, _ in self.batches:
-            xb = x.to(self.device)
-            if self.channels_last:
-                xb = xb.contiguous(memory_format=torch.channels_last)
-            with autocast_context(self.device, self.cfg.bf16):
-                p = model(xb)[:, 0].float().cpu()
-            d = (p - y)
-            if self.cfg.no_mask:
-                mm = torch.ones_like(m)
-            else:
-                mm = m
-            tot += float((d * d * mm).sum())
-            mae += float((d.abs() * m).sum())
-            cnt_b = float(mm.sum())
-            cnt += cnt_b
-            if self.tasks is not None and sum(len(q) for q in preds) < len(self.tasks["goals"]):
-                preds.append(p.numpy())
-        n_mask = float(sum(b[2].sum() for b in self.batches))
-        out = {"val_loss": tot / max(cnt, 1.0), "val_mae": mae / max(n_mask, 1.0)}
-        if self.tasks is not None:
-            out.update(self._planning(np.concatenate(preds)[: len(self.tasks["goals"])]))
-        model.train(was)
-        return out
-
-    def _planning(self, cf: np.ndarray) -> dict:
-        from upathfinder.core.grid import octile
-
-        t = self.tasks
-        h = np.stack([octile(cf.shape[1:], t["goals"][j]) / np.maximum(cf[j].astype(np.float64), 1e-9)
-                      for j in range(len(cf))])
-        r = t["astar_batch"](t["grids"], t["starts"], t["goals"], heuristics=h, diagonal="squeeze")
-        base = t["base"]
-        ok = r.found & base.found
-        if not ok.any():
-            return {}
-        exp_ratio = float(np.mean(r.expansions[ok] / np.maximum(base.expansions[ok], 1)))
-        cost_ratio = float(np.mean(r.cost[ok] / np.maximum(base.cost[ok], 1e-12)))
-        return {"expansions_ratio": exp_ratio, "cost_ratio": cost_ratio}
-
-
-def _truncate_metrics(path: Path, step: int) -> None:
-    # A killed run may have logged past its last checkpoint; those lines will be logged again.
-    if not path.exists():
-        return
-    keep = []
-    for line in path.read_text().splitlines():
-        try:
-            rec = json.loads(line)
-        except ValueError:
-            continue  # a line torn by the kill
-        if rec.get("step", 0) <= step:
-            keep.append(line)
-    path.write_text("".join(k + "\n" for k in keep))
-
 
 # ------------------------------------------------------------------------------------------------------ the
 # loop
@@ -477,10 +129,12 @@ def train(cfg: TrainConfig) -> dict:
         local_bs = cfg.batch_size // dd.world
         ckpt = None
         if cfg.resume and ckpt_path.exists():
-            ckpt = torch.load(ckpt_path, map_location="cpu", weights_only=True)
+            ckpt = load_checkpoint(ckpt_path)
             old = TrainConfig.from_dict(json.loads(ckpt["config_json"]))
-            diff = [f.name for f in fields(TrainConfig) if f.name not in RUN_CONTROL_FIELDS
+            diff = [f.name for f in fields(TrainConfig) if f.name not in RUN_CONTROL_FIELDS | PRECISION_FIELDS
                     and getattr(old, f.name) != getattr(cfg, f.name)]
+            precision_change = [f"{k}: {getattr(old, k)!r} -> {getattr(cfg, k)!r}" for k in sorted(PRECISION_FIELDS)
+                                if getattr(old, k) != getattr(cfg, k)]
             if diff:
                 raise InputError(f"{ckpt_path}: --resume with a different recipe: "
                                  + ", ".join(f"{k}={getattr(cfg, k)!r} (checkpoint {getattr(old, k)!r})"
@@ -488,8 +142,13 @@ def train(cfg: TrainConfig) -> dict:
             if ckpt["world"] != dd.world:
                 raise InputError(f"{ckpt_path}: saved with world size {ckpt['world']}, resuming with "
                                  f"{dd.world}")
+            if precision_change and dd.main:
+                _log(f"resuming with changed precision ({'; '.join(precision_change)}): valid, but no longer "
+                     f"bit-exact with an uninterrupted run from step {ckpt['step']}")
         elif cfg.resume and dd.main:
             _log(f"no checkpoint at {ckpt_path}; starting fresh")
+        if cfg.threads is not None:
+            torch.set_num_threads(int(cfg.threads))
         if dd.main:
             out.mkdir(parents=True, exist_ok=True)
         dd.barrier()
@@ -537,7 +196,7 @@ def train(cfg: TrainConfig) -> dict:
                 x = x.contiguous(memory_format=torch.channels_last)
             with autocast_context(device, cfg.bf16):
                 pred = mod(x)[:, 0]
-            loss = masked_l2(pred, y, m, cfg.no_mask)
+            loss = cf_loss(pred, y, m, cfg.loss, cfg.no_mask)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             if not update:
@@ -548,9 +207,16 @@ def train(cfg: TrainConfig) -> dict:
                 gn = torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
             opt.step()
             sched.step()
+            if ema is not None:
+                ema.update(model)
             return loss.detach(), gn
 
         validator = _Validator(cfg, device) if dd.main else None
+        ema = Ema(model, cfg.ema_decay) if cfg.ema_decay > 0 else None
+        probe = make_probe(cfg) if dd.main else None
+
+        def eval_model() -> UPathNet:
+            return ema.model if ema is not None else model
         info = {"rank0_device": str(device), "world": dd.world, "local_batch": local_bs, "lr": lr,
                 "lr_source": "given" if cfg.lr is not None else "8e-3 * min(1, batch/512)",
                 "parameters": count_parameters(model), "model": model.config.to_dict(), "workers": workers,
@@ -563,6 +229,12 @@ def train(cfg: TrainConfig) -> dict:
             best = float(ckpt["best_val"])
             samples_seen = int(ckpt["samples_seen"])
             model.load_state_dict(ckpt["model"], strict=True)
+            if ema is not None:
+                if "ema" not in ckpt:
+                    raise InputError(f"{ckpt_path}: the run averages weights (ema_decay={cfg.ema_decay}) but the "
+                                     f"checkpoint has no average")
+                ema.load(ckpt["ema"])
+            best_plan = float(ckpt.get("best_plan", -math.inf))
             # Scheduler first: its constructor resets the optimizer's lr/momentum, which the optimizer state
             # (saved mid-schedule) then overwrites.
             sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=total_steps,
@@ -576,9 +248,10 @@ def train(cfg: TrainConfig) -> dict:
                 _log(f"resumed {ckpt_path} at step {step}/{total_steps} (best val {best:.6g})")
         else:
             step, elapsed_prev, best, samples_seen = 0, 0.0, math.inf, 0
+            best_plan = -math.inf
             total_steps, fit_info = planned, {}
             if cfg.time_budget_s is not None and cfg.budget_mode == "fit":
-                total_steps, fit_info = _fit_to_budget(cfg, dd, step_fn, train_ds, batches_from(0), workers,
+                total_steps, fit_info = fit_to_budget(cfg, dd, step_fn, train_ds, batches_from(0), workers,
                                                        pin, validator, model, planned, t_start, device)
             sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=total_steps,
                                                         pct_start=cfg.pct_start)
@@ -618,6 +291,7 @@ def train(cfg: TrainConfig) -> dict:
                     "rng": rngs, "step": step, "total_steps": total_steps, "best_val": best,
                     "samples_seen": samples_seen, "elapsed_s": elapsed(), "world": dd.world,
                     "config_json": json.dumps(cfg.to_dict()), "fit_json": json.dumps(fit_info),
+                    "best_plan": best_plan, **({"ema": ema.state()} if ema is not None else {}),
                 }, ckpt_path)
 
         def weights_meta(val: dict) -> dict:
@@ -626,21 +300,32 @@ def train(cfg: TrainConfig) -> dict:
                                  "lr": lr, "total_steps": total_steps, "world": dd.world},
                     "samples_seen": samples_seen, "step": step, "val_loss": val.get("val_loss"),
                     "val": val, "wall_time_s": elapsed(), "warm_start": cfg.warm_start,
+                    "ema_decay": cfg.ema_decay, "ema_updates": ema.updates if ema is not None else None,
                     "license": "MIT" + (" (warm start: TransPath weights, MIT, see LICENSE-transpath)"
                                         if cfg.warm_start else ""),
                     "attribution": "upathfinder" + ("; initial weights TransPath (Kirilenko et al., AAAI 2023)"
                                               if cfg.warm_start else "")}
 
         def validate() -> dict:
-            nonlocal best
+            nonlocal best, best_plan
             val = {}
             if dd.main and validator is not None:
                 t0 = time.perf_counter()
-                val = validator(model)
+                em = eval_model()
+                val = validator(em)
                 val["val_time_s"] = time.perf_counter() - t0
                 if val.get("val_loss") is not None and val["val_loss"] < best:
                     best = val["val_loss"]
-                    save_model(model, out / "best", weights_meta(val))
+                    save_model(em, out / "best", weights_meta(val))
+                if probe is not None:
+                    t1 = time.perf_counter()
+                    val["plan"] = run_probe(probe, em, cfg, device)
+                    val["plan"]["time_s"] = time.perf_counter() - t1
+                    score = val["plan"]["score"]
+                    if score > best_plan:
+                        best_plan = score
+                        save_model(em, out / "best-plan", weights_meta(val))
+                    val["best_plan"] = best_plan
                 write({"event": "val", "step": step, "samples": samples_seen, "elapsed_s": elapsed(), **val,
                        "best_val": best})
             dd.barrier()
@@ -700,9 +385,9 @@ def train(cfg: TrainConfig) -> dict:
         last_val = validate() if (step == total_steps or stop_reason != "done") else last_val
         save_ckpt()
         if dd.main:
-            save_model(model, out / "last", weights_meta(last_val))
+            save_model(eval_model(), out / "last", weights_meta(last_val))
             if not (out / "best.safetensors").exists():
-                save_model(model, out / "best", weights_meta(last_val))
+                save_model(eval_model(), out / "best", weights_meta(last_val))
         summary = {"event": "end", "step": step, "total_steps": total_steps, "samples": samples_seen,
                    "best_val": best, "stop": stop_reason, "elapsed_s": elapsed(),
                    "weights_sha256": weights_digest(model), **last_val}
@@ -731,45 +416,3 @@ def weights_digest(model: torch.nn.Module) -> str:
         h.update(k.encode())
         h.update(v.detach().cpu().contiguous().reshape(-1).view(torch.uint8).numpy().tobytes())
     return h.hexdigest()
-
-
-def _fit_to_budget(cfg, dd, step_fn, ds, batches, workers, pin, validator, model, planned, t_start, device):
-    """Time forward/backward passes (no update, RNG restored) and size total steps to the time budget."""
-    rng = _rng_state(device)
-    warm, timed = 2, []
-    limit_s = min(60.0, 0.03 * cfg.time_budget_s)
-    loader = _loader(ds, batches[: warm + 50], workers, pin)
-    t_prev = time.perf_counter()
-    for k, (x, y, m) in enumerate(loader):
-        step_fn(x, y, m, update=False)
-        if device.type == "cuda":
-            torch.cuda.synchronize(device)
-        now = time.perf_counter()
-        if k >= warm:
-            timed.append(now - t_prev)
-        t_prev = now
-        if k >= warm and (sum(timed) >= limit_s or len(timed) >= 50):
-            break
-    del loader
-    _set_rng_state(rng, device)
-    # Median: robust to a stray slow step (worker start-up, another job on the machine).
-    step_s = float(np.median(timed)) if timed else float("nan")
-    val_s = 0.0
-    if validator is not None and validator.batches:
-        t0 = time.perf_counter()
-        validator(model)
-        val_s = time.perf_counter() - t0
-    step_s = dd.max(step_s)
-    val_s = dd.max(val_s)
-    used = time.perf_counter() - t_start
-    # 5% margin for checkpoints, logging and drift; validations are counted explicitly.
-    avail = max(0.0, cfg.time_budget_s - used - 2 * val_s) * 0.95
-    per_step = step_s * 1.03 + val_s / cfg.val_every_steps
-    fit = max(1, int(avail / per_step)) if math.isfinite(per_step) and per_step > 0 else planned
-    total = min(planned, fit)
-    info = {"step_s": step_s, "val_s": val_s, "timed_steps": len(timed), "setup_s": used,
-            "fit_steps": fit, "planned_steps": planned}
-    if dd.main:
-        _log(f"measured {step_s:.3f} s/step (median of {len(timed)}), validation {val_s:.1f} s: "
-             f"{fit} steps fit the {cfg.time_budget_s:.0f} s budget; schedule = {total} steps")
-    return total, info

@@ -1,0 +1,116 @@
+"""Training checkpoints: atomic writes, RNG state, and the metrics log truncated back to a checkpoint."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import torch
+
+from upathfinder.errors import InputError
+from upathfinder.io.atomic import atomic_open
+
+__all__ = ["CHECKPOINT", "REQUIRED_KEYS", "load_checkpoint", "Ema"]
+
+
+CHECKPOINT = "checkpoint.pt"
+
+
+def _atomic_torch_save(obj, path: Path) -> None:
+    with atomic_open(path, "wb") as fh:
+        torch.save(obj, fh)
+
+
+def _rng_state(device: torch.device) -> dict:
+    st = {"cpu": torch.get_rng_state()}
+    if device.type == "cuda":
+        st["cuda"] = torch.cuda.get_rng_state(device)
+    return st
+
+
+def _set_rng_state(st: dict, device: torch.device) -> None:
+    torch.set_rng_state(st["cpu"])
+    if device.type == "cuda" and "cuda" in st:
+        torch.cuda.set_rng_state(st["cuda"], device)
+
+
+
+def _truncate_metrics(path: Path, step: int) -> None:
+    # A killed run may have logged past its last checkpoint; those lines will be logged again.
+    if not path.exists():
+        return
+    keep = []
+    for line in path.read_text().splitlines():
+        try:
+            rec = json.loads(line)
+        except ValueError:
+            continue  # a line torn by the kill
+        if rec.get("step", 0) <= step:
+            keep.append(line)
+    path.write_text("".join(k + "\n" for k in keep))
+
+
+#: Keys every checkpoint written by :func:`upathfinder.nn.train.train` holds.
+REQUIRED_KEYS = ("model", "optimizer", "scheduler", "rng", "step", "total_steps", "best_val", "samples_seen",
+                 "elapsed_s", "world", "config_json")
+
+
+def load_checkpoint(path: Path) -> dict:
+    """Load a training checkpoint (``weights_only=True``: tensors and plain containers, never pickled code).
+
+    Raises:
+        InputError: the file is truncated, not a torch file, or lacks a key of a training checkpoint.
+
+    Example:
+        >>> import tempfile
+        >>> p = Path(tempfile.mkdtemp()) / "checkpoint.pt"; _ = p.write_bytes(b"garbage")
+        >>> load_checkpoint(p)  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: ...checkpoint.pt: not a readable training checkpoint (...)
+    """
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001 - torch raises many types for a torn or foreign file
+        msg = str(e).strip().splitlines()[0][:200] if str(e).strip() else type(e).__name__
+        raise InputError(f"{path}: not a readable training checkpoint ({msg})") from None
+    missing = [k for k in REQUIRED_KEYS if not isinstance(ckpt, dict) or k not in ckpt]
+    if missing:
+        raise InputError(f"{path}: not a training checkpoint (missing {', '.join(missing[:4])})")
+    return ckpt
+
+
+class Ema:
+    """Exponential moving average of a model's weights (buffers copied), with the usual warm-up
+    ``decay_t = min(decay, (1 + t) / (10 + t))`` so the first updates are not dominated by the initial weights.
+
+    Example:
+        >>> net = torch.nn.Linear(1, 1); ema = Ema(net, 0.9)
+        >>> with torch.no_grad(): _ = net.weight.fill_(1.0)
+        >>> ema.update(net); ema.updates
+        1
+    """
+
+    def __init__(self, model: torch.nn.Module, decay: float):
+        self.decay = float(decay)
+        self.model = copy.deepcopy(model).eval()
+        for p in self.model.parameters():
+            p.requires_grad_(False)
+        self.updates = 0
+
+    @torch.no_grad()
+    def update(self, model: torch.nn.Module) -> None:
+        self.updates += 1
+        d = min(self.decay, (1.0 + self.updates) / (10.0 + self.updates))
+        for pe, p in zip(self.model.parameters(), model.parameters()):
+            pe.lerp_(p.detach(), 1.0 - d)
+        for be, b in zip(self.model.buffers(), model.buffers()):
+            be.copy_(b)
+
+    def state(self) -> dict:
+        return {"model": self.model.state_dict(), "updates": self.updates, "decay": self.decay}
+
+    def load(self, st: dict) -> None:
+        self.model.load_state_dict(st["model"], strict=True)
+        self.updates = int(st["updates"])

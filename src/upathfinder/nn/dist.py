@@ -1,0 +1,96 @@
+"""Single-process or DDP (``torchrun``) context of a training run."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+
+import torch
+import torch.distributed as dist
+
+from upathfinder.nn.infer import resolve_device
+
+__all__: list[str] = []
+
+
+class _Dist:
+    def __init__(self, device_arg: str):
+        self.world = int(os.environ.get("WORLD_SIZE", "1"))
+        self.rank = int(os.environ.get("RANK", "0"))
+        self.local_rank = int(os.environ.get("LOCAL_RANK", "0"))
+        self.enabled = self.world > 1
+        dev = resolve_device(device_arg)
+        if dev.type == "cuda" and self.enabled:
+            dev = torch.device("cuda", self.local_rank)
+            torch.cuda.set_device(dev)
+        self.device = dev
+        self.owns_group = False
+        if self.enabled and not dist.is_initialized():
+            dist.init_process_group("nccl" if dev.type == "cuda" else "gloo")
+            self.owns_group = True
+
+    @property
+    def _comm_device(self) -> torch.device:
+        # NCCL only moves CUDA tensors; gloo wants CPU ones.
+        return self.device if self.device.type == "cuda" else torch.device("cpu")
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+    def broadcast_flags(self, flags: list[float]) -> list[float]:
+        if not self.enabled:
+            return flags
+        t = torch.tensor(flags, dtype=torch.float64, device=self._comm_device)
+        dist.broadcast(t, 0)
+        return t.tolist()
+
+    def max(self, v: float) -> float:
+        if not self.enabled:
+            return v
+        t = torch.tensor([v], dtype=torch.float64, device=self._comm_device)
+        dist.all_reduce(t, op=dist.ReduceOp.MAX)
+        return float(t.item())
+
+    def gather(self, obj):
+        if not self.enabled:
+            return [obj]
+        out = [None] * self.world
+        dist.all_gather_object(out, obj)
+        return out
+
+    def barrier(self) -> None:
+        if self.enabled:
+            dist.barrier()
+
+    def close(self) -> None:
+        if self.owns_group and dist.is_initialized():
+            dist.destroy_process_group()
+
+
+class _GracefulStop:
+    """SIGTERM (``kill PID``, torchrun shutdown) asks the loop to stop after the current step, checkpoint and
+    write weights; a second SIGTERM aborts at once. SIGINT keeps its default (it also reaches DataLoader workers)."""
+
+    def __init__(self):
+        self.hit = False
+        self._old = None
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGTERM, self._handler)
+        return self
+
+    def _handler(self, signum, frame):
+        if self.hit:
+            raise KeyboardInterrupt("second SIGTERM")
+        self.hit = True
+        print("[train] SIGTERM: stopping after this step (checkpoint + weights); send again to abort",
+              file=sys.stderr, flush=True)
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGTERM, self._old)
+        return False

@@ -1,0 +1,124 @@
+"""Planning metrics of a model during training, on a fixed slice of a benchmark suite (UPF-64 by default).
+
+The loss and planning quality disagree at small budgets (measured: validation loss falling while the share of
+optimal paths swung by 10-20 points), so a run is judged the way the report judges a planner: A* with
+h = h_oct / max(cf, 1e-9) against the A* baseline on the same tasks, and against the WA* frontier (w = 1.1 ... 10)
+interpolated at the model's expansions ratio. The baseline and the frontier are computed once per run.
+
+Example:
+    >>> from upathfinder.io.suite import Suite
+    >>> g = np.zeros((2, 8, 8), bool); g[:, :7, 3] = True   # a wall with a gap at the bottom
+    >>> s = Suite(g, np.array([[0, 0], [1, 0]]), np.array([[0, 7], [1, 7]]), np.array(["a", "b"]),
+    ...           np.array([7 + 6 * 2 ** 0.5, 5 + 6 * 2 ** 0.5]))
+    >>> probe = PlanningProbe(s)
+    >>> probe.frontier[0][1]["exp_ratio_mean"], probe(np.ones((2, 8, 8)))["optimal_found"]
+    (1.0, 1.0)
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from upathfinder.core.astar import astar_batch
+from upathfinder.eval.labels import FRONTIER_WEIGHTS, frontier_gap
+from upathfinder.eval.metrics import aggregate, keep_mask, task_ratios
+from upathfinder.io.suite import Suite
+from upathfinder.planners import octile_batch
+
+__all__ = ["PlanningProbe", "verdict", "make_probe", "run_probe"]
+
+
+def verdict(point: dict, frontier: list[tuple[float, dict]]) -> dict:
+    """Where a planner's (expansions, optimal found, cost) point lies against the WA* curve.
+
+    Returns:
+        ``{"wastar_optimal_found", "wastar_cost_ratio", "above_optimal", "above_cost", "above"}``; the curve
+        values are None (and ``above`` False) when the expansions ratio is outside the curve's range.
+
+    Example:
+        >>> curve = [(1.0, {"exp_ratio_mean": 1.0, "optimal_found": 1.0, "cost_ratio_mean": 1.0}),
+        ...          (2.0, {"exp_ratio_mean": 0.5, "optimal_found": 0.2, "cost_ratio_mean": 1.1})]
+        >>> verdict({"exp_ratio_mean": 0.75, "optimal_found": 0.9, "cost_ratio_mean": 1.01}, curve)["above"]
+        True
+    """
+    x = point["exp_ratio_mean"]
+    y_opt = frontier_gap([(a["exp_ratio_mean"], a["optimal_found"]) for _, a in frontier], x)
+    y_cost = frontier_gap([(a["exp_ratio_mean"], a["cost_ratio_mean"]) for _, a in frontier], x)
+    if y_opt is None or y_cost is None:
+        return {"wastar_optimal_found": None, "wastar_cost_ratio": None, "above_optimal": False,
+                "above_cost": False, "above": False}
+    ao = point["optimal_found"] > y_opt
+    ac = point["cost_ratio_mean"] < y_cost
+    return {"wastar_optimal_found": y_opt, "wastar_cost_ratio": y_cost, "above_optimal": bool(ao),
+            "above_cost": bool(ac), "above": bool(ao and ac)}
+
+
+class PlanningProbe:
+    """A fixed task set with its A* baseline and WA* frontier; ``probe(cf)`` scores predicted cf maps.
+
+    Args:
+        suite: the tasks (all of them are planned; the metrics use the report's kept tasks).
+        weights: WA* weights of the frontier.
+    """
+
+    def __init__(self, suite: Suite, weights=FRONTIER_WEIGHTS):
+        self.suite = suite
+        s = suite
+        self.base = astar_batch(s.maps, s.starts, s.goals, diagonal=s.diagonal)
+        self.kept = keep_mask(s.starts, s.goals, self.base.cost, self.base.found)
+        self.octile = octile_batch(s.maps.shape[1:], s.goals)
+        self.frontier: list[tuple[float, dict]] = [(1.0, self._score(self.base))]
+        for w in weights:
+            r = astar_batch(s.maps, s.starts, s.goals, weight=float(w), diagonal=s.diagonal)
+            self.frontier.append((float(w), self._score(r)))
+
+    def _score(self, r) -> dict:
+        cr, er, opt = task_ratios(r.cost, r.expansions, r.found, self.base.cost, self.base.expansions)
+        k = self.kept
+        return aggregate(cr[k], er[k], opt[k], r.found[k])
+
+    def __call__(self, cf: np.ndarray) -> dict:
+        """Metrics of A* guided by ``cf`` (N, H, W), aligned with the suite's tasks, and the frontier verdict."""
+        h = self.octile / np.maximum(np.asarray(cf, dtype=np.float64), 1e-9)
+        s = self.suite
+        r = astar_batch(s.maps, s.starts, s.goals, heuristics=h, diagonal=s.diagonal)
+        a = self._score(r)
+        out = {"optimal_found": a["optimal_found"], "cost_ratio_mean": a["cost_ratio_mean"],
+               "exp_ratio_mean": a["exp_ratio_mean"], "failures": a["failures"], "n": a["n"]}
+        out.update(verdict(a, self.frontier))
+        return out
+
+
+def make_probe(cfg):
+    """The :class:`PlanningProbe` of a run's ``probe_suite`` (None when off)."""
+    if not cfg.probe_suite:
+        return None
+    from upathfinder.eval.evaluate import resolve_suite
+    from upathfinder.nn.probe import PlanningProbe
+
+    suite, _ = resolve_suite(cfg.probe_suite, per_topology=cfg.probe_per_topology)
+    if suite.maps.shape[1:] != (cfg.size, cfg.size):
+        shape = f"{suite.maps.shape[1]}x{suite.maps.shape[2]}"
+        print(f"[train] planning probe on {shape} maps (training size {cfg.size})", file=sys.stderr)
+    return PlanningProbe(suite)
+
+
+def run_probe(probe: PlanningProbe, model, cfg, device) -> dict:
+    """Plan the probe's tasks with a copy of ``model`` (inference changes the memory format in place).
+
+    ``score`` ranks checkpoints: the optimal-found margin over the WA* curve at the model's expansions ratio
+    (-1 when outside the curve's range, e.g. more expansions than A*), so a net that stays at A*'s
+    expansions does not look better than one that trades a little optimality for guidance.
+    """
+    import copy
+
+    from upathfinder.nn.infer import predict_cf
+
+    s = probe.suite
+    cf = predict_cf(copy.deepcopy(model), s.maps, s.goals, batch_size=64, device=device, fast=cfg.bf16)
+    out = probe(cf)
+    y = out["wastar_optimal_found"]
+    out["score"] = float(out["optimal_found"] - y) if y is not None else -1.0
+    return out

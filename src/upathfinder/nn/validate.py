@@ -1,0 +1,149 @@
+"""The training loss and the validation of a run (loss on a fixed set, planning metrics on its tasks)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from upathfinder.dataset import LabelledDataset, val_seed
+from upathfinder.nn.infer import autocast_context
+from upathfinder.nn.model import UPathNet
+from upathfinder.nn.train_config import TrainConfig
+
+__all__ = ["masked_l2", "cf_loss", "INV_CF_FLOOR"]
+
+#: Floor of cf* in the 1 / cf* weights: a cell behind a long wall (cf* -> 0) must not dominate the batch.
+INV_CF_FLOOR = 0.05
+
+
+def masked_l2(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor,
+              no_mask: bool = False) -> torch.Tensor:
+    """``sum(mask * (pred - target)**2) / sum(mask)`` over the batch (plain MSE with ``no_mask``).
+
+    Obstacle and goal cells (mask 0) contribute nothing, so their predictions never change the loss.
+
+    Example:
+        >>> p = torch.tensor([[0.5, 0.0]]); t = torch.tensor([[1.0, 1.0]]); m = torch.tensor([[1.0, 0.0]])
+        >>> float(masked_l2(p, t, m))
+        0.25
+    """
+    d2 = (pred.float() - target.float()) ** 2
+    if no_mask:
+        return d2.mean()
+    m = mask.float()
+    return (d2 * m).sum() / m.sum().clamp_min(1.0)
+
+
+def cf_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, kind: str = "l2",
+            no_mask: bool = False) -> torch.Tensor:
+    """The training loss: ``"l2"`` = :func:`masked_l2`; ``"l2+inv-cf"`` = half that plus half an L2 weighted by
+    ``1 / max(cf*, 0.05)`` over the reachable cells of the mask (normalised by the weights' sum).
+
+    A* expands a cell when h underestimates; the error of h = h_oct / cf relative to h* is (cf* - cf) / cf,
+    so the same absolute cf error costs more where cf* is small (behind walls). Unreachable free cells
+    (cf* = 0) stay in the plain half only, so they neither vanish nor get an unbounded weight.
+
+    Example:
+        >>> p = torch.tensor([[0.5, 0.5]]); t = torch.tensor([[1.0, 0.1]]); m = torch.ones(1, 2)
+        >>> round(float(cf_loss(p, t, m)), 4), round(float(cf_loss(p, t, m, "l2+inv-cf")), 4)
+        (0.205, 0.1866)
+    """
+    base = masked_l2(pred, target, mask, no_mask)
+    if kind == "l2":
+        return base
+    t = target.float()
+    w = mask.float() * (t > 0) / t.clamp_min(INV_CF_FLOOR)
+    rel = (w * (pred.float() - t) ** 2).sum() / w.sum().clamp_min(1e-12)
+    return 0.5 * base + 0.5 * rel
+
+
+
+class _Validator:
+    """Fixed validation set (built once, kept in memory) + planning metric on its first ``eval_tasks``
+    tasks."""
+
+    def __init__(self, cfg: TrainConfig, device: torch.device):
+        self.cfg = cfg
+        self.device = device
+        self.channels_last = cfg.resolved_channels_last(device)
+        self.n = cfg.val_samples
+        self.batches = []
+        if self.n == 0:
+            return
+        ds = LabelledDataset(cfg.data, cfg.size, cfg.val_samples, val_seed(cfg.seed))
+        bs = max(1, min(cfg.batch_size, 256))
+        for s in range(0, self.n, bs):
+            x, y, m, g, q = ds.get_batch(range(s, min(self.n, s + bs)), with_tasks=True)
+            self.batches.append((torch.from_numpy(x), torch.from_numpy(y), torch.from_numpy(m), g, q))
+        self.tasks = None
+        k = min(cfg.eval_tasks, self.n)
+        if k:
+            try:
+                self.tasks = self._make_tasks(k)
+            except ImportError:  # planner not available in this build: skip the metric
+                self.tasks = None
+
+    def _make_tasks(self, k: int):
+        from upathfinder.core.astar import astar_batch
+        from upathfinder.core.dijkstra import dijkstra_batch
+
+        grids = np.concatenate([b[3] for b in self.batches])[:k]
+        goals = np.concatenate([b[4] for b in self.batches])[:k]
+        hstar = dijkstra_batch(grids, goals, diagonal="squeeze")
+        starts = np.empty((k, 2), dtype=np.int64)
+        for j in range(k):
+            h = hstar[j]
+            ok = np.isfinite(h) & ~grids[j] & (h > 0)
+            vals = h[ok]
+            far = ok & (h >= np.quantile(vals, 0.7))
+            cells = np.argwhere(far)
+            rng = np.random.default_rng(np.random.SeedSequence([val_seed(self.cfg.seed), j, 1]))
+            starts[j] = cells[rng.integers(len(cells))]
+        base = astar_batch(grids, starts, goals, diagonal="squeeze")
+        return {"grids": grids, "goals": goals, "starts": starts, "base": base, "astar_batch": astar_batch}
+
+    @torch.no_grad()
+    def __call__(self, model: UPathNet) -> dict:
+        if not self.batches:
+            return {}
+        was = model.training
+        model.eval()
+        tot, cnt, mae, preds = 0.0, 0.0, 0.0, []
+        for x, y, m, _, _ in self.batches:
+            xb = x.to(self.device)
+            if self.channels_last:
+                xb = xb.contiguous(memory_format=torch.channels_last)
+            with autocast_context(self.device, self.cfg.bf16):
+                p = model(xb)[:, 0].float().cpu()
+            d = (p - y)
+            if self.cfg.no_mask:
+                mm = torch.ones_like(m)
+            else:
+                mm = m
+            tot += float((d * d * mm).sum())
+            mae += float((d.abs() * m).sum())
+            cnt_b = float(mm.sum())
+            cnt += cnt_b
+            if self.tasks is not None and sum(len(q) for q in preds) < len(self.tasks["goals"]):
+                preds.append(p.numpy())
+        n_mask = float(sum(b[2].sum() for b in self.batches))
+        out = {"val_loss": tot / max(cnt, 1.0), "val_mae": mae / max(n_mask, 1.0)}
+        if self.tasks is not None:
+            out.update(self._planning(np.concatenate(preds)[: len(self.tasks["goals"])]))
+        model.train(was)
+        return out
+
+    def _planning(self, cf: np.ndarray) -> dict:
+        from upathfinder.core.grid import octile
+
+        t = self.tasks
+        h = np.stack([octile(cf.shape[1:], t["goals"][j]) / np.maximum(cf[j].astype(np.float64), 1e-9)
+                      for j in range(len(cf))])
+        r = t["astar_batch"](t["grids"], t["starts"], t["goals"], heuristics=h, diagonal="squeeze")
+        base = t["base"]
+        ok = r.found & base.found
+        if not ok.any():
+            return {}
+        exp_ratio = float(np.mean(r.expansions[ok] / np.maximum(base.expansions[ok], 1)))
+        cost_ratio = float(np.mean(r.cost[ok] / np.maximum(base.cost[ok], 1e-12)))
+        return {"expansions_ratio": exp_ratio, "cost_ratio": cost_ratio}

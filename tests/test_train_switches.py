@@ -1,0 +1,151 @@
+"""Training switches of the CPU recipe search: EMA (exact resume), the octile plane, the inv-cf loss, the planning
+probe against the WA* frontier, precision changes on resume, and unreadable checkpoints."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+import upathfinder.nn.train as T
+from upathfinder.core.astar import astar_batch
+from upathfinder.core.dijkstra import correction_factor
+from upathfinder.errors import InputError
+from upathfinder.io.suite import Suite
+from upathfinder.maps.registry import generate
+from upathfinder.nn.checkpoint import load_checkpoint
+from upathfinder.nn.model import ModelConfig, UPathNet, octile_plane
+from upathfinder.nn.probe import PlanningProbe
+from upathfinder.nn.validate import cf_loss
+from upathfinder.nn.weights import load_model
+
+TINY = dict(size=16, hidden=32, stages=1, attn_blocks=1, device="cpu", progress=False, eval_tasks=0,
+            data="beta-figures", samples=32, epochs=2, batch_size=4, val_samples=8, val_every_steps=5,
+            checkpoint_every_s=1e9)
+torch.set_num_threads(1)
+
+
+def test_octile_plane_matches_numpy_octile():
+    rng = np.random.default_rng(0)
+    for h, w in ((16, 16), (8, 24)):
+        g = torch.zeros(3, h, w)
+        goals = [(int(rng.integers(h)), int(rng.integers(w))) for _ in range(3)]
+        for k, (r, c) in enumerate(goals):
+            g[k, r, c] = 1
+        got = octile_plane(g)[:, 0].numpy() * max(h, w)
+        for k, (r, c) in enumerate(goals):
+            dr = np.abs(np.arange(h)[:, None] - r)
+            dc = np.abs(np.arange(w)[None, :] - c)
+            ref = np.sqrt(2) * np.minimum(dr, dc) + np.abs(dr - dc)
+            assert np.allclose(got[k], ref, atol=1e-4)
+
+
+def test_octile_plane_net_takes_two_input_planes():
+    net = UPathNet(ModelConfig(hidden=32, stages=1, attn_blocks=1, skips=True, octile_plane=True)).eval()
+    assert net.encoder.layers[0].in_channels == 3
+    x = torch.zeros(2, 2, 16, 16)
+    x[0, 1, 3, 4] = 1
+    x[1, 1, 10, 2] = 1
+    y = net(x)
+    assert y.shape == (2, 1, 16, 16) and not torch.equal(y[0], y[1])  # the goal moves the plane
+
+
+def test_inv_cf_loss_weights_small_cf_and_ignores_unreachable_in_its_half():
+    t = torch.tensor([[1.0, 0.1, 0.0]])
+    m = torch.ones(1, 3)
+    near = cf_loss(torch.tensor([[0.9, 0.1, 0.0]]), t, m, "l2+inv-cf")   # error 0.1 where cf* = 1
+    far = cf_loss(torch.tensor([[1.0, 0.0, 0.0]]), t, m, "l2+inv-cf")    # error 0.1 where cf* = 0.1
+    assert far > near  # the same absolute error weighs more behind a wall
+    assert torch.equal(cf_loss(torch.tensor([[1.0, 0.1, 0.5]]), t, m, "l2+inv-cf"),
+                       0.5 * cf_loss(torch.tensor([[1.0, 0.1, 0.5]]), t, m, "l2"))
+    assert torch.equal(cf_loss(near, t, m, "l2"), T.masked_l2(near, t, m))
+
+
+def _probe_suite(n=6, size=16):
+    maps, starts, goals, costs = [], [], [], []
+    rng = np.random.default_rng(3)
+    while len(maps) < n:
+        g = generate("beta-figures", size, int(rng.integers(1 << 30)))
+        free = np.argwhere(~g)
+        s, q = free[rng.integers(len(free))], free[rng.integers(len(free))]
+        r = astar_batch(g[None], s[None], q[None])
+        if r.found[0] and r.cost[0] > 0:
+            maps.append(g), starts.append(s), goals.append(q), costs.append(r.cost[0])
+    return Suite(np.stack(maps), np.stack(starts), np.stack(goals), np.array(["t"] * n), np.array(costs))
+
+
+def test_probe_scores_exact_cf_as_optimal_and_ones_as_astar():
+    s = _probe_suite()
+    probe = PlanningProbe(s)
+    ones = probe(np.ones(s.maps.shape))
+    assert ones["n"] == probe.frontier[0][1]["n"]
+    if ones["n"]:
+        assert ones["optimal_found"] == 1.0 and abs(ones["exp_ratio_mean"] - 1.0) < 1e-12
+        exact = np.stack([correction_factor(s.maps[i], s.goals[i])[0] for i in range(len(s.maps))])
+        ex = probe(exact)
+        assert ex["optimal_found"] == 1.0 and ex["exp_ratio_mean"] <= 1.0
+    ws = [w for w, _ in probe.frontier]
+    assert ws[0] == 1.0 and ws[1:] == sorted(ws[1:])
+
+
+def test_ema_run_resumes_bit_for_bit_and_saves_the_average(tmp_path, monkeypatch):
+    c = dict(TINY, ema_decay=0.9, octile_plane=True, loss="l2+inv-cf")
+    full = T.train(T.TrainConfig(out=str(tmp_path / "a"), **c))
+    calls = {"n": 0}
+    real = T.cf_loss
+
+    def dies(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 9:
+            raise KeyboardInterrupt("killed")
+        return real(*a, **k)
+
+    monkeypatch.setattr(T, "cf_loss", dies)
+    with pytest.raises(KeyboardInterrupt):
+        T.train(T.TrainConfig(out=str(tmp_path / "b"), **dict(c, checkpoint_every_s=0)))
+    monkeypatch.setattr(T, "cf_loss", real)
+    assert "ema" in torch.load(tmp_path / "b" / T.CHECKPOINT, weights_only=True)
+    resumed = T.train(T.TrainConfig(out=str(tmp_path / "b"), resume=True, **c))
+    assert resumed["weights_sha256"] == full["weights_sha256"] and resumed["best_val"] == full["best_val"]
+    last = load_model(tmp_path / "a" / "last")
+    assert last.config.octile_plane and last.meta["ema_decay"] == 0.9
+    ck = torch.load(tmp_path / "a" / T.CHECKPOINT, weights_only=True)
+    avg = ck["ema"]["model"]
+    assert all(torch.equal(avg[k], v) for k, v in last.state_dict().items())
+    assert not all(torch.equal(avg[k], v) for k, v in ck["model"].items())  # the average is not the weights
+
+
+def test_resume_may_change_precision_but_not_the_recipe(tmp_path):
+    c = dict(TINY, max_steps=3)
+    T.train(T.TrainConfig(out=str(tmp_path), **c))
+    s = T.train(T.TrainConfig(out=str(tmp_path), resume=True, **dict(c, bf16=True, max_steps=3)))
+    assert s["step"] == 3
+    with pytest.raises(InputError, match="different recipe"):
+        T.train(T.TrainConfig(out=str(tmp_path), resume=True, **dict(c, loss="l2+inv-cf")))
+
+
+def test_unreadable_checkpoint_is_a_one_line_error(tmp_path):
+    (tmp_path / T.CHECKPOINT).write_bytes(b"\x80\x02garbage")
+    with pytest.raises(InputError, match="not a readable training checkpoint"):
+        T.train(T.TrainConfig(out=str(tmp_path), resume=True, **TINY))
+    good = tmp_path / "g"
+    T.train(T.TrainConfig(out=str(good), **dict(TINY, max_steps=1)))
+    data = (good / T.CHECKPOINT).read_bytes()
+    (good / T.CHECKPOINT).write_bytes(data[: len(data) // 2])
+    with pytest.raises(InputError, match="not a readable training checkpoint"):
+        load_checkpoint(good / T.CHECKPOINT)
+
+
+def test_probe_in_a_run_logs_frontier_metrics(tmp_path):
+    s = _probe_suite()
+    from upathfinder.io.suite import save_suite
+
+    save_suite(s, tmp_path / "probe.npz")
+    T.train(T.TrainConfig(out=str(tmp_path / "r"), probe_suite=str(tmp_path / "probe.npz"), probe_per_topology=6,
+                          **dict(TINY, max_steps=5)))
+    vals = [json.loads(x) for x in (tmp_path / "r" / "metrics.jsonl").read_text().splitlines()]
+    plans = [v["plan"] for v in vals if v["event"] == "val"]
+    assert len(plans) == 2 and all({"optimal_found", "exp_ratio_mean", "score"} <= set(p) for p in plans)
+    assert (tmp_path / "r" / "best-plan.safetensors").exists()
