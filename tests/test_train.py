@@ -19,6 +19,7 @@ from upathfinder.nn.weights import load_model
 ROOT = Path(__file__).resolve().parents[1]
 # Tiny net (8x8 bottleneck at 16x16 with one stage) so every run here takes seconds on 2 cores.
 TINY = dict(size=16, hidden=32, stages=1, attn_blocks=1, device="cpu", progress=False, eval_tasks=0,
+            bf16=False,
             data="beta-figures")
 
 # One thread: tiny ops on a shared 2-core machine lose more to OpenMP barriers than they gain.

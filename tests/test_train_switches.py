@@ -22,6 +22,7 @@ from upathfinder.nn.validate import cf_loss
 from upathfinder.nn.weights import load_model
 
 TINY = dict(size=16, hidden=32, stages=1, attn_blocks=1, device="cpu", progress=False, eval_tasks=0,
+            bf16=False,
             data="beta-figures", samples=32, epochs=2, batch_size=4, val_samples=8, val_every_steps=5,
             checkpoint_every_s=1e9)
 torch.set_num_threads(1)
@@ -149,3 +150,13 @@ def test_probe_in_a_run_logs_frontier_metrics(tmp_path):
     plans = [v["plan"] for v in vals if v["event"] == "val"]
     assert len(plans) == 2 and all({"optimal_found", "exp_ratio_mean", "score"} <= set(p) for p in plans)
     assert (tmp_path / "r" / "best-plan.safetensors").exists()
+
+
+def test_bf16_auto_resolves_from_the_cpu_and_is_recorded(tmp_path):
+    from upathfinder.nn.infer import cpu_has_native_bf16
+
+    c = dict(TINY, max_steps=1)
+    c.pop("bf16")
+    T.train(T.TrainConfig(out=str(tmp_path), **c))
+    conf = json.loads((tmp_path / "config.json").read_text())["train"]
+    assert conf["bf16"] is bool(cpu_has_native_bf16())

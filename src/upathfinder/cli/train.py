@@ -65,8 +65,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--out", required=True, help="output directory")
     r.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     r.add_argument("--device", help="cpu | cuda | cuda:N | auto (default auto)")
-    r.add_argument("--bf16", action="store_true",
-                   help="bf16 autocast (fast on GPUs / CPUs with AMX or AVX512-BF16)")
+    r.add_argument("--bf16", dest="bf16", action="store_true",
+                   help="bf16 autocast (default: on where native, i.e. GPUs and CPUs with AMX or AVX512-BF16)")
+    r.add_argument("--no-bf16", dest="bf16", action="store_false", help="fp32 even where bf16 is native")
     r.add_argument("--channels-last", dest="channels_last", action="store_true",
                    help="channels_last memory format (default: on for CUDA, off for CPU)")
     r.add_argument("--no-channels-last", dest="channels_last", action="store_false",

@@ -43,7 +43,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 
 import torch
@@ -122,6 +122,8 @@ def train(cfg: TrainConfig) -> dict:
     ckpt_path = out / CHECKPOINT
     dd = _Dist(cfg.device)
     device = dd.device
+    if cfg.bf16 is None:  # auto: record what was used, so the config and the checkpoint say it
+        cfg = replace(cfg, bf16=cfg.resolved_bf16(device))
     stopper = _GracefulStop().__enter__()
     try:
         if cfg.batch_size % dd.world:

@@ -68,7 +68,9 @@ class TrainConfig:
                           "and the saved weights use the average", 0.0)
     warm_start: str | None = _h("None | 'transpath' | a weights path: initial weights (skip gates at 0)",
                                 None)
-    bf16: bool = _h("bf16 autocast (CUDA AMP / CPU autocast)", False)
+    bf16: bool | None = _h("bf16 autocast (CUDA AMP / CPU autocast); None = auto: on for CUDA GPUs with bf16 and CPUs "
+                           "with AMX / AVX512-BF16 (faster there, docs/benchmarks.md), off elsewhere (emulated: "
+                           "~12x slower)", None)
     threads: int | None = _h("torch CPU threads (None = torch's default); resume bit for bit needs the same count",
                              None)
     probe_suite: str | None = _h("planning probe at every validation: a suite name or file (e.g. upf64); None = off",
@@ -127,6 +129,21 @@ class TrainConfig:
         if self.lr is not None:
             return float(self.lr)
         return 8e-3 * min(1.0, self.batch_size / 512)
+
+    def resolved_bf16(self, device: torch.device) -> bool:
+        """bf16 unless set: on where it is native (CUDA with bf16, CPUs with AMX or AVX512-BF16).
+
+        Example:
+            >>> TrainConfig(out="/tmp/x", bf16=False).resolved_bf16(torch.device("cpu"))
+            False
+        """
+        if self.bf16 is not None:
+            return bool(self.bf16)
+        if device.type == "cuda":
+            return bool(torch.cuda.is_bf16_supported())
+        from upathfinder.nn.infer import cpu_has_native_bf16
+
+        return bool(cpu_has_native_bf16())
 
     def resolved_channels_last(self, device: torch.device) -> bool:
         """channels_last unless set: on for CUDA, off for CPU (fp32 training measured ~10-25% slower with it)."""
