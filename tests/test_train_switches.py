@@ -160,3 +160,12 @@ def test_bf16_auto_resolves_from_the_cpu_and_is_recorded(tmp_path):
     T.train(T.TrainConfig(out=str(tmp_path), **c))
     conf = json.loads((tmp_path / "config.json").read_text())["train"]
     assert conf["bf16"] is bool(cpu_has_native_bf16())
+
+
+def test_asym_loss_penalises_an_overestimating_h_more():
+    t = torch.tensor([[0.5, 0.5]])
+    m = torch.ones(1, 2)
+    low = cf_loss(torch.tensor([[0.4, 0.5]]), t, m, "l2-asym")   # cf < cf*: h too high
+    high = cf_loss(torch.tensor([[0.6, 0.5]]), t, m, "l2-asym")  # cf > cf*: only more expansions
+    assert torch.isclose(low, torch.tensor(4 * 0.01 / 5)) and torch.isclose(high, torch.tensor(0.01 / 2))
+    assert torch.equal(cf_loss(t, t, m, "l2-asym"), torch.tensor(0.0))

@@ -49,8 +49,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--no-skips", dest="skips", action="store_false", help="TransPath (no skip connections)")
     m.add_argument("--skip-gate", action="store_true", help="zero-initialised learnable scalar per skip")
     m.add_argument("--no-mask", action="store_true", help="ablation: plain MSE over all cells")
-    m.add_argument("--loss", choices=["l2", "l2+inv-cf"],
-                   help="l2 (default, the paper's) | l2+inv-cf: half weighted by 1/max(cf*, 0.05)")
+    m.add_argument("--loss", choices=["l2", "l2+inv-cf", "l2-asym"],
+                   help="l2 (default, the paper's) | l2+inv-cf: half weighted by 1/max(cf*, 0.05) | l2-asym: "
+                        "under-predicted cf (h too high) weighs 4x")
     m.add_argument("--octile-plane", action="store_true",
                    help="extra input plane: octile distance to the goal (computed inside the net)")
     m.add_argument("--ema-decay", type=float,

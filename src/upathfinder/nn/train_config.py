@@ -20,7 +20,7 @@ RUN_CONTROL_FIELDS = frozenset({"out", "resume", "device", "num_workers", "check
 #: Fields that change the arithmetic but not the recipe: a resumed run may change them (a CPU without native
 #: bf16 would run a bf16 recipe ~12x slower); the log records the change, and bit-exact resume ends there.
 PRECISION_FIELDS = frozenset({"bf16"})
-LOSSES = ("l2", "l2+inv-cf")
+LOSSES = ("l2", "l2+inv-cf", "l2-asym")
 
 
 def _h(text: str, default=None, **kw):
@@ -61,7 +61,8 @@ class TrainConfig:
     skip_gate: bool = _h("zero-initialised learnable scalar per skip", False)
     no_mask: bool = _h("ablation: plain MSE over all cells instead of the masked L2", False)
     loss: str = _h("'l2' (the paper's masked L2) | 'l2+inv-cf': half that, half an L2 weighted by 1 / max(cf*, "
-                   "0.05) over reachable cells (A*'s expansions follow the relative error of h = h_oct / cf)",
+                   "0.05) over reachable cells (A*'s expansions follow the relative error of h = h_oct / cf) "
+                   "| 'l2-asym': cells where cf < cf* (h overestimates: suboptimal paths) weigh 4x",
                    "l2")
     octile_plane: bool = _h("extra input plane: octile distance to the goal / max(H, W), computed in the net", False)
     ema_decay: float = _h("exponential moving average of the weights (0 = off); validation, the planning probe "

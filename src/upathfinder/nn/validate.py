@@ -10,10 +10,13 @@ from upathfinder.nn.infer import autocast_context
 from upathfinder.nn.model import UPathNet
 from upathfinder.nn.train_config import TrainConfig
 
-__all__ = ["masked_l2", "cf_loss", "INV_CF_FLOOR"]
+__all__ = ["masked_l2", "cf_loss", "INV_CF_FLOOR", "ASYM_WEIGHT"]
 
 #: Floor of cf* in the 1 / cf* weights: a cell behind a long wall (cf* -> 0) must not dominate the batch.
 INV_CF_FLOOR = 0.05
+#: Weight of an under-predicted cf in ``"l2-asym"``: cf < cf* means h > h*, which makes A* return a longer path,
+#: while cf > cf* only costs expansions.
+ASYM_WEIGHT = 4.0
 
 
 def masked_l2(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor,
@@ -37,7 +40,8 @@ def masked_l2(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor,
 def cf_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, kind: str = "l2",
             no_mask: bool = False) -> torch.Tensor:
     """The training loss: ``"l2"`` = :func:`masked_l2`; ``"l2+inv-cf"`` = half that plus half an L2 weighted by
-    ``1 / max(cf*, 0.05)`` over the reachable cells of the mask (normalised by the weights' sum).
+    ``1 / max(cf*, 0.05)`` over the reachable cells of the mask (normalised by the weights' sum); ``"l2-asym"`` =
+    the masked L2 with weight :data:`ASYM_WEIGHT` where ``cf < cf*`` (normalised by the weights' sum).
 
     A* expands a cell when h underestimates; the error of h = h_oct / cf relative to h* is (cf* - cf) / cf,
     so the same absolute cf error costs more where cf* is small (behind walls). Unreachable free cells
@@ -48,6 +52,10 @@ def cf_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, kind: 
         >>> round(float(cf_loss(p, t, m)), 4), round(float(cf_loss(p, t, m, "l2+inv-cf")), 4)
         (0.205, 0.1866)
     """
+    if kind == "l2-asym":
+        d = pred.float() - target.float()
+        w = (mask.float() if not no_mask else torch.ones_like(d)) * torch.where(d < 0, ASYM_WEIGHT, 1.0)
+        return (w * d * d).sum() / w.sum().clamp_min(1e-12)
     base = masked_l2(pred, target, mask, no_mask)
     if kind == "l2":
         return base
