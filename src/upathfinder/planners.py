@@ -61,14 +61,14 @@ class Planner:
         return astar_batch(grids, starts, goals, heuristics=heuristics, weight=self.weight, diagonal=diagonal)
 
     def plan(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
-             diagonal: Diagonal | str = Diagonal.SQUEEZE) -> SearchResult:
-        """Solve one task and return the full result (path, closed set)."""
+             diagonal: Diagonal | str = Diagonal.SQUEEZE, record_order: bool = False) -> SearchResult:
+        """Solve one task and return the full result (path, closed set; the expansion order on request)."""
         grid = check_grid(grid)
         check_cell(grid, start, "start")
         check_cell(grid, goal, "goal")
         h = self.heuristics(grid[None], np.array([goal], dtype=np.int64), diagonal, 1)
         return astar(grid, start, goal, heuristic=None if h is None else h[0], weight=self.weight,
-                     diagonal=diagonal)
+                     diagonal=diagonal, record_order=record_order)
 
 
 @dataclass

@@ -109,8 +109,11 @@ def _move_ok(blocked, W, r, c, nr, nc, k, diag):
 
 @njit(cache=True)
 def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
-                 g, seen, closed, parent, pos, k1, k2, node, stamp):
+                 g, seen, closed, parent, pos, k1, k2, node, stamp, order, record):
     """One A* search. Returns (found, cost, expansions, generated); fills g/parent/closed under ``stamp``.
+
+    With ``record`` the flat index of the j-th expanded node is written to ``order[j]`` while j < len(order)
+    (the caller sizes it; a reopening search can expand more nodes than there are cells).
 
     OPEN is an indexed binary heap (decrease-key, one entry per node) on k1 = q(f) and
     k2 = -q(g) * 2**bits + index, which orders exactly like (q(f), -q(g), row, col).
@@ -136,6 +139,8 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
         if u == t:
             return True, gu, expansions, generated
         closed[u] = stamp
+        if record and expansions < order.shape[0]:
+            order[expansions] = u
         expansions += 1
         r = u // W
         c = u - r * W
@@ -227,6 +232,7 @@ def astar_batch_kernel(blocked, starts, goals, hmode, harr, weight, diag, reopen
     k1 = np.empty(cells + 1, dtype=np.int64)
     k2 = np.empty(cells + 1, dtype=np.int64)
     node = np.empty(cells + 1, dtype=np.int64)
+    no_order = np.empty(0, dtype=np.int64)
     nm = blocked.shape[0]
     nh = harr.shape[0]
     for j in range(starts.shape[0]):
@@ -235,7 +241,8 @@ def astar_batch_kernel(blocked, starts, goals, hmode, harr, weight, diag, reopen
         s = starts[j, 0] * W + starts[j, 1]
         t = goals[j, 0] * W + goals[j, 1]
         found, cost, ex, gen = astar_kernel(b, H, W, s, t, hmode, hrow, weight, diag, reopen, bits,
-                                            g, seen, closed, parent, pos, k1, k2, node, j + 1)
+                                            g, seen, closed, parent, pos, k1, k2, node, j + 1,
+                                            no_order, False)
         out_cost[j] = cost
         out_exp[j] = ex
         out_gen[j] = gen

@@ -17,6 +17,7 @@ from upathfinder.errors import InputError
 __all__ = ["astar", "astar_batch", "BatchResult", "check_heuristic", "check_weight"]
 
 _local = threading.local()
+_NO_ORDER = np.empty(0, dtype=np.int64)
 
 
 def _workspace(cells: int):
@@ -80,7 +81,8 @@ def check_heuristic(heuristic: object, shape: tuple[int, ...], name: str = "heur
 
 
 def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuristic: np.ndarray | None = None,
-          weight: float = 1.0, diagonal: Diagonal | str = Diagonal.SQUEEZE, reopen: bool = False) -> SearchResult:
+          weight: float = 1.0, diagonal: Diagonal | str = Diagonal.SQUEEZE, reopen: bool = False,
+          record_order: bool = False) -> SearchResult:
     """Solve one task with A* (weight 1) or Weighted A* (f = g + weight·h).
 
     Args:
@@ -91,6 +93,7 @@ def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuris
         weight: WA* weight w >= 0.
         diagonal: ``squeeze`` | ``cut`` | ``nocut``.
         reopen: reopen closed nodes whose g improves (for inconsistent heuristics).
+        record_order: also return the expanded cells in expansion order (``SearchResult.order``).
 
     Returns:
         SearchResult; an unreachable goal gives ``found=False`` and ``cost=inf``.
@@ -101,6 +104,8 @@ def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuris
         >>> r = astar(g, (0, 0), (2, 2), diagonal="nocut")
         >>> r.cost, r.path
         (4.0, [(0, 0), (0, 1), (0, 2), (1, 2), (2, 2)])
+        >>> astar(g, (0, 0), (0, 2), record_order=True).order.tolist()
+        [[0, 0], [0, 1]]
     """
     grid = check_grid(grid)
     s = check_cell(grid, start, "start")
@@ -114,8 +119,18 @@ def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuris
     blocked = grid.view(np.uint8).ravel()
     ws, stamp = _workspace(H * W)
     si, ti = s[0] * W + s[1], t[0] * W + t[1]
-    found, cost, exp, gen = K.astar_kernel(blocked, H, W, si, ti, hmode, harr, w, diagonal_code(diagonal),
-                                           bool(reopen), _key_bits(grid), *ws, stamp)
+    code, bits = diagonal_code(diagonal), _key_bits(grid)
+    # Without reopening each cell is closed at most once, so H * W entries always suffice.
+    order = np.empty(H * W, dtype=np.int64) if record_order else _NO_ORDER
+    found, cost, exp, gen = K.astar_kernel(blocked, H, W, si, ti, hmode, harr, w, code, bool(reopen), bits,
+                                           *ws, stamp, order, bool(record_order))
+    if record_order and exp > order.shape[0]:
+        # A reopening search expanded more nodes than there are cells: the search is deterministic, so
+        # running it again with room for all of them gives the same result and the full order.
+        ws, stamp = _workspace(H * W)
+        order = np.empty(exp, dtype=np.int64)
+        found, cost, exp, gen = K.astar_kernel(blocked, H, W, si, ti, hmode, harr, w, code, bool(reopen), bits,
+                                               *ws, stamp, order, True)
     closed, parent = ws[2], ws[3]
     closed_map = (closed == stamp).reshape(H, W)
     if found:
@@ -123,7 +138,8 @@ def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuris
         path = list(zip(rows.tolist(), cols.tolist()))
     else:
         path = []
-    return SearchResult(bool(found), float(cost), path, int(exp), int(gen), closed_map)
+    cells = np.stack(np.divmod(order[:exp], W), axis=1) if record_order else None
+    return SearchResult(bool(found), float(cost), path, int(exp), int(gen), closed_map, cells)
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,8 @@ class SearchResult:
         expansions: nodes closed when the goal was popped (start counted, goal not counted).
         generated: pushes onto OPEN (the start, every new node, every improved g).
         closed: bool (H, W) map of the expanded cells (for pictures).
+        order: int (expansions, 2) expanded cells (row, col) in expansion order, when the search was asked to
+            record it (``astar(..., record_order=True)``); None otherwise.
     """
 
     found: bool
@@ -28,6 +30,7 @@ class SearchResult:
     expansions: int
     generated: int
     closed: np.ndarray = field(repr=False)
+    order: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def to_json(self) -> dict:
         """The ``upathfinder plan --json`` object."""

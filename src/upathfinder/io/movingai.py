@@ -15,7 +15,7 @@ from upathfinder.core.grid import check_grid
 from upathfinder.errors import FormatError
 from upathfinder.io.atomic import atomic_write_bytes
 
-__all__ = ["read_map", "write_map", "read_scen", "Scenario", "PASSABLE", "BLOCKED"]
+__all__ = ["read_map", "write_map", "format_map", "read_scen", "Scenario", "PASSABLE", "BLOCKED"]
 
 PASSABLE = frozenset(".GS")
 BLOCKED = frozenset("@OTW")
@@ -99,12 +99,22 @@ def read_map(path: str | os.PathLike) -> np.ndarray:
     return grid
 
 
-def write_map(path: str | os.PathLike, grid: np.ndarray) -> None:
-    """Write a grid as a Moving AI ``.map`` (``@`` obstacle, ``.`` free), atomically."""
+def format_map(grid: np.ndarray) -> str:
+    """The text of a Moving AI ``.map`` for a grid (``@`` obstacle, ``.`` free), as ``write_map`` writes it.
+
+    Example:
+        >>> format_map(np.array([[False, True]]))
+        'type octile\\nheight 1\\nwidth 2\\nmap\\n.@\\n'
+    """
     grid = check_grid(grid)
     h, w = grid.shape
     body = "\n".join("".join("@" if v else "." for v in row) for row in grid)
-    atomic_write_bytes(path, f"type octile\nheight {h}\nwidth {w}\nmap\n{body}\n".encode("ascii"))
+    return f"type octile\nheight {h}\nwidth {w}\nmap\n{body}\n"
+
+
+def write_map(path: str | os.PathLike, grid: np.ndarray) -> None:
+    """Write a grid as a Moving AI ``.map`` (``@`` obstacle, ``.`` free), atomically."""
+    atomic_write_bytes(path, format_map(grid).encode("ascii"))
 
 
 @dataclass(frozen=True)

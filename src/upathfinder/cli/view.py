@@ -1,0 +1,63 @@
+"""``upathfinder view``: serve the interactive page (watch planners search; predicted vs true cf)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["register", "run", "load_data"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("view", help="interactive page: click a task, watch planners search, compare cf",
+                       description="Start a local web server with a page to set a start and a goal, run planners "
+                                   "side by side, replay their expansions and compare the predicted cf with the "
+                                   "true one. Only the maps named here are read from disk.")
+    p.add_argument("maps", nargs="*", metavar="MAP.map", help="Moving AI .map files to offer (at most 512x512)")
+    p.add_argument("--suite", help="a suite .npz file, or upf64 / upf128 (built and cached on first use)")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
+    p.add_argument("--port", type=int, default=8765, help="port (default 8765; 0 picks a free one)")
+    p.add_argument("--log", action="store_true", help="print one line per request")
+    p.set_defaults(func=run)
+
+
+def load_data(maps: list[str], suite: str | None):
+    """The ``ViewData`` for a command line: read and size-check each map, load (or build) the suite.
+
+    Example:
+        >>> load_data([], None).maps
+        []
+    """
+    from pathlib import Path
+
+    from upathfinder.io.movingai import read_map
+    from upathfinder.view.api import MAX_SIDE, ViewData, check_side
+
+    data = ViewData()
+    for path in maps:
+        data.maps.append((Path(path).name, check_side(path, read_map(path))))
+    if suite:
+        from upathfinder.eval.evaluate import resolve_suite
+
+        s, _ = resolve_suite(suite)
+        check_side(suite, s.maps[0], (MAX_SIDE, MAX_SIDE))
+        data.suite, data.suite_name = s, Path(suite).name
+    return data
+
+
+def run(args: argparse.Namespace) -> int:
+    from upathfinder.view.server import is_loopback, make_server
+
+    data = load_data(args.maps, args.suite)
+    server = make_server(data, args.host, args.port, log=args.log)
+    if not is_loopback(args.host):
+        print(f"upathfinder view: warning: listening on {args.host}, not only on this machine: anyone who can "
+              "reach this address can use the viewer", file=sys.stderr)
+    print(f"upathfinder view: serving on {server.url} (Ctrl-C to stop)", flush=True)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        print("upathfinder view: stopped", file=sys.stderr)
+    finally:
+        server.server_close()
+    return 0

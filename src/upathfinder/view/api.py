@@ -1,0 +1,278 @@
+"""The viewer's JSON API as plain functions: a request dict in, a response dict out, ``InputError`` on bad input.
+
+Nothing here knows about HTTP (``server.py`` does), so every rule is testable without a socket. Every number
+comes from the library: ``planners.get_planner`` for searches (the same call ``upathfinder plan`` makes),
+``LearnedPlanner.predict`` for the predicted cf, ``core.dijkstra.correction_factor`` for the true cf,
+``maps.registry`` for fresh maps and ``io.movingai.format_map`` for the ``.map`` download.
+No value from a request is ever used as a file path: maps come in the request or from the lists the server was
+started with, and learned planners may only load the shipped weights.
+"""
+
+from __future__ import annotations
+
+import inspect
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from upathfinder.core.grid import Diagonal, check_cell
+from upathfinder.errors import InputError
+
+__all__ = ["MAX_SIDE", "ViewData", "planner_names", "shipped_weights", "parse_grid", "grid_rows",
+           "handle_info", "handle_map", "handle_plan", "handle_predict", "handle_truth", "handle_export",
+           "check_side"]
+
+#: Largest map side the API takes (and the viewer loads from the command line).
+MAX_SIDE = 512
+_MAX_NAME = 200
+
+
+def shipped_weights() -> list[str]:
+    """Names a learned planner may load here: every shipped weights file and its aliases.
+
+    Example:
+        >>> "upath" in shipped_weights()
+        True
+    """
+    from upathfinder.nn.weights import list_shipped
+
+    names = []
+    for w in list_shipped():
+        names += [w["name"], *w["aliases"]]
+    return names
+
+
+def planner_names() -> list[str]:
+    """The planner menu: each form in ``planners.PLANNER_HELP`` (``upath[:WEIGHTS]`` expanded into ``upath`` and
+    ``upath:NAME`` for every shipped file), so planners added there later show up here too.
+
+    Example:
+        >>> names = planner_names()
+        >>> names[0], "wastar:W" in names
+        ('astar', True)
+    """
+    from upathfinder.nn.weights import list_shipped
+    from upathfinder.planners import PLANNER_HELP
+
+    out = []
+    for form in (f.strip() for f in PLANNER_HELP.split("|")):
+        if form.endswith("[:WEIGHTS]"):
+            kind = form[: -len("[:WEIGHTS]")]
+            out += [kind] + [f"{kind}:{w['name']}" for w in list_shipped()]
+        elif form:
+            out.append(form)
+    return out
+
+
+_KINDS = {str: "a string", int: "an integer", list: "a list"}
+
+
+def _field(req: dict, key: str, kind: type, default: object = None) -> object:
+    if key not in req:
+        if default is None:
+            raise InputError(f"request has no {key!r}")
+        return default
+    value = req[key]
+    # JSON true/false arrive as Python bools, which are ints too: never take one for a number.
+    if not isinstance(value, kind) or isinstance(value, bool):
+        raise InputError(f"{key!r} must be {_KINDS[kind]}, got {type(value).__name__}")
+    return value
+
+
+def parse_grid(rows: object) -> np.ndarray:
+    """A map from its rows (``'@'`` obstacle, ``'.'`` free) into a bool grid, at most ``MAX_SIDE`` a side.
+
+    Example:
+        >>> parse_grid(["..@", "..."]).astype(int).tolist()
+        [[0, 0, 1], [0, 0, 0]]
+    """
+    if not isinstance(rows, list) or not rows or not all(isinstance(r, str) for r in rows):
+        raise InputError("'map' must be a non-empty list of strings")
+    h, w = len(rows), len(rows[0])
+    if h > MAX_SIDE or w > MAX_SIDE:
+        raise InputError(f"map of {h}x{w} is too large (at most {MAX_SIDE}x{MAX_SIDE})")
+    if w == 0:
+        raise InputError("map rows are empty")
+    for i, row in enumerate(rows):
+        if len(row) != w:
+            raise InputError(f"map row {i} has {len(row)} cells, row 0 has {w}")
+        bad = set(row) - {"@", "."}
+        if bad:
+            raise InputError(f"map row {i} has {sorted(bad)[0]!r} (only '@' and '.' are allowed)")
+    return np.frombuffer("".join(rows).encode("ascii"), dtype=np.uint8).reshape(h, w) == ord("@")
+
+
+def grid_rows(grid: np.ndarray) -> list[str]:
+    """The rows of a bool grid as the API sends them (inverse of ``parse_grid``)."""
+    return ["".join("@" if v else "." for v in row) for row in np.asarray(grid, dtype=bool)]
+
+
+def _cell(req: dict, key: str, grid: np.ndarray) -> tuple[int, int]:
+    value = _field(req, key, list)
+    if len(value) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) for v in value):
+        raise InputError(f"{key!r} must be [row, col] (two integers)")
+    return check_cell(grid, value, key)
+
+
+def _diagonal(req: dict) -> str:
+    return Diagonal.parse(_field(req, "diagonal", str, "squeeze")).value
+
+
+@dataclass
+class ViewData:
+    """What one viewer serves: the maps named on its command line, an optional suite, and its planner cache.
+
+    Attributes:
+        maps: (name, bool grid) of each ``.map`` file given on the command line.
+        suite: the suite given with ``--suite`` (an ``io.suite.Suite``), or None.
+        suite_name: how it was named on the command line.
+    """
+
+    maps: list[tuple[str, np.ndarray]] = field(default_factory=list)
+    suite: object = None
+    suite_name: str = ""
+    _planners: dict = field(default_factory=dict, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def planner(self, name: object):
+        """A cached planner and the lock that serialises its use (a network is not shared across threads)."""
+        from upathfinder.planners import get_planner
+
+        if not isinstance(name, str) or not name or len(name) > _MAX_NAME:
+            raise InputError("'planner' must be a planner name such as 'astar'")
+        with self._lock:
+            hit = self._planners.get(name)
+            if hit is None:
+                planner = get_planner(name)
+                weights = getattr(planner, "weights", None)
+                if weights is not None and weights not in shipped_weights():
+                    # get_planner would accept a path here; a request must never choose a file to read.
+                    raise InputError(f"planner {name!r}: the viewer loads shipped weights only "
+                                     f"({', '.join(shipped_weights())})")
+                if weights is not None and hasattr(type(planner), "model"):
+                    _ = planner.model  # load the network now: no search's time_s includes reading it
+                hit = self._planners[name] = (planner, threading.Lock())
+            return hit
+
+
+def handle_info(data: ViewData) -> dict:
+    """``GET /api/info``: planners, generators, the command line's maps and suite, limits."""
+    from upathfinder.maps.registry import NAMES
+
+    suite = None
+    if data.suite is not None:
+        suite = {"name": data.suite_name, "tasks": len(data.suite), "shape": list(data.suite.shape),
+                 "topology": [str(t) for t in data.suite.topology], "diagonal": data.suite.diagonal}
+    return {"planners": planner_names(), "generators": list(NAMES), "diagonals": [d.value for d in Diagonal],
+            "maps": [{"name": n, "shape": list(g.shape)} for n, g in data.maps], "suite": suite,
+            "max_side": MAX_SIDE}
+
+
+def _index(req: dict, n: int, what: str) -> int:
+    i = _field(req, "index", int)
+    if not 0 <= i < n:
+        raise InputError(f"'index' {i!r} is out of range for {n} {what}")
+    return i
+
+
+def handle_map(data: ViewData, req: dict) -> dict:
+    """``POST /api/map``: ``{"source": "file"|"suite", "index": i}`` or ``{"source": "generator", "name": ...,
+    "size": n, "seed": s}``; answers ``{"name", "map": rows}`` plus ``start``/``goal``/``diagonal`` for a task."""
+    source = _field(req, "source", str)
+    if source == "file":
+        name, grid = data.maps[_index(req, len(data.maps), "map files")]
+        return {"name": name, "map": grid_rows(grid)}
+    if source == "suite":
+        if data.suite is None:
+            raise InputError("no suite was given on the command line (--suite)")
+        s = data.suite
+        i = _index(req, len(s), "suite tasks")
+        return {"name": f"{data.suite_name} #{i} ({s.topology[i]})", "map": grid_rows(s.maps[i]),
+                "start": [int(v) for v in s.starts[i]], "goal": [int(v) for v in s.goals[i]],
+                "diagonal": s.diagonal}
+    if source == "generator":
+        from upathfinder.maps.registry import get_generator
+
+        name = _field(req, "name", str)
+        size = _field(req, "size", int, 64)
+        seed = _field(req, "seed", int, 0)
+        if not 8 <= size <= MAX_SIDE:
+            raise InputError(f"'size' must be 8..{MAX_SIDE}, got {size}")
+        if not 0 <= seed < 2**63:
+            raise InputError(f"'seed' must be a non-negative integer, got {seed}")
+        grid = get_generator(name)(size, np.random.default_rng(seed))
+        return {"name": f"{name} size {size} seed {seed}", "map": grid_rows(grid)}
+    raise InputError(f"'source' must be 'file', 'suite' or 'generator', got {source!r}")
+
+
+def _task(req: dict) -> tuple[np.ndarray, tuple[int, int], tuple[int, int], str]:
+    grid = parse_grid(_field(req, "map", list))
+    return grid, _cell(req, "start", grid), _cell(req, "goal", grid), _diagonal(req)
+
+
+def handle_plan(data: ViewData, req: dict) -> dict:
+    """``POST /api/plan``: one search; ``SearchResult.to_json()`` (as ``upathfinder plan --json`` prints it) plus
+    ``expanded`` (cells in expansion order), ``time_s`` (prediction and search) and ``planner``."""
+    grid, start, goal, diagonal = _task(req)
+    name = req.get("planner", "astar")
+    planner, lock = data.planner(name)
+    # A planner whose plan() cannot record the order still shows its expanded cells, unordered.
+    kw = {"record_order": True} if "record_order" in inspect.signature(planner.plan).parameters else {}
+    with lock:
+        t0 = time.perf_counter()
+        result = planner.plan(grid, start, goal, diagonal=diagonal, **kw)
+        dt = time.perf_counter() - t0
+    out = result.to_json()
+    order = result.order if result.order is not None else np.argwhere(result.closed)
+    out.update(planner=name, expanded=order.tolist(), time_s=dt, ordered=result.order is not None)
+    return out
+
+
+def _rounded(a: np.ndarray) -> list:
+    # Four decimals are finer than any colour bar step and keep a 512x512 layer near 2 MB of JSON.
+    return np.round(a.astype(np.float64), 4).tolist()
+
+
+def handle_predict(data: ViewData, req: dict) -> dict:
+    """``POST /api/predict``: the cf a learned planner predicts for ``map`` and ``goal``."""
+    from upathfinder.planners import LearnedPlanner
+
+    grid = parse_grid(_field(req, "map", list))
+    goal = _cell(req, "goal", grid)
+    name = req.get("planner", "upath")
+    planner, lock = data.planner(name)
+    if not isinstance(planner, LearnedPlanner):
+        raise InputError(f"planner {name!r} predicts no cf (use upath[:WEIGHTS] or transpath)")
+    with lock:
+        t0 = time.perf_counter()
+        cf = planner.predict(grid[None], np.array([goal], dtype=np.int64), batch_size=1)[0]
+        dt = time.perf_counter() - t0
+    return {"planner": name, "cf": _rounded(cf), "time_s": dt}
+
+
+def handle_truth(data: ViewData, req: dict) -> dict:
+    """``POST /api/truth``: the true cf (backward Dijkstra) and its mask (free and not the goal) as rows of 0/1."""
+    from upathfinder.core.dijkstra import correction_factor
+
+    grid = parse_grid(_field(req, "map", list))
+    goal = _cell(req, "goal", grid)
+    cf, mask = correction_factor(grid, goal, _diagonal(req))
+    return {"cf": _rounded(cf), "mask": ["".join("1" if v else "0" for v in row) for row in mask]}
+
+
+def handle_export(data: ViewData, req: dict) -> str:
+    """``POST /api/export``: the map as a Moving AI ``.map`` file's text."""
+    from upathfinder.io.movingai import format_map
+
+    return format_map(parse_grid(_field(req, "map", list)))
+
+
+def check_side(name: str, grid: np.ndarray, limit: Sequence[int] = (MAX_SIDE, MAX_SIDE)) -> np.ndarray:
+    """Reject a command-line map the API could not take back."""
+    if grid.shape[0] > limit[0] or grid.shape[1] > limit[1]:
+        raise InputError(f"{name}: map of {grid.shape[0]}x{grid.shape[1]} is too large for the viewer "
+                         f"(at most {limit[0]}x{limit[1]})")
+    return grid

@@ -1,0 +1,392 @@
+// upathfinder view: the page. Every number shown comes from the JSON API (the library); this file only draws.
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const S = {
+  info: null, grid: null, H: 0, W: 0, name: "", start: null, goal: null,
+  planners: ["astar", "upath"], results: [], layers: {}, step: 0, playing: null,
+};
+
+// ---- API -------------------------------------------------------------------------------------------------
+async function post(path, body) {
+  const res = await fetch(path, {method: "POST", headers: {"Content-Type": "application/json"},
+                                 body: JSON.stringify(body)});
+  if (!res.ok) {
+    let msg = res.statusText;
+    try { msg = (await res.json()).error; } catch (e) { /* not JSON: keep the status text */ }
+    throw new Error(msg);
+  }
+  return res.headers.get("Content-Type").startsWith("application/json") ? res.json() : res.text();
+}
+
+function status(text, isError) {
+  const el = $("status");
+  el.textContent = text;
+  el.className = isError ? "error" : "";
+}
+
+const rows = () => S.grid.map((r) => r.map((v) => (v ? "@" : ".")).join(""));
+const task = () => ({map: rows(), start: S.start, goal: S.goal, diagonal: $("diagonal").value});
+
+// ---- colours -----------------------------------------------------------------------------------------------
+// Sequential ramp (dark blue -> teal -> yellow), close to viridis; diverging blue-white-red for differences.
+const RAMP = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
+const DIVERGE = [[33, 102, 172], [146, 197, 222], [247, 247, 247], [244, 165, 130], [178, 24, 43]];
+function interp(stops, t) {
+  t = Math.min(1, Math.max(0, t)) * (stops.length - 1);
+  const i = Math.min(stops.length - 2, Math.floor(t));
+  const f = t - i;
+  return stops[i].map((a, k) => Math.round(a + (stops[i + 1][k] - a) * f));
+}
+const FREE = [255, 255, 255];
+const WALL = [48, 48, 56];
+
+// ---- drawing -----------------------------------------------------------------------------------------------
+function cellPx() { return Math.max(1, Math.floor(512 / Math.max(S.H, S.W))); }
+
+function fitCanvas(canvas) {
+  const s = cellPx();
+  if (canvas.width !== S.W * s || canvas.height !== S.H * s) {
+    canvas.width = S.W * s;
+    canvas.height = S.H * s;
+  }
+  return s;
+}
+
+// Paint one colour per cell at cell resolution, then scale up without smoothing: fast for 512x512 maps.
+function paintCells(canvas, colourOf) {
+  const s = fitCanvas(canvas);
+  const off = document.createElement("canvas");
+  off.width = S.W;
+  off.height = S.H;
+  const octx = off.getContext("2d");
+  const img = octx.createImageData(S.W, S.H);
+  for (let r = 0; r < S.H; r++) {
+    for (let c = 0; c < S.W; c++) {
+      const rgb = colourOf(r, c);
+      const j = 4 * (r * S.W + c);
+      img.data[j] = rgb[0]; img.data[j + 1] = rgb[1]; img.data[j + 2] = rgb[2]; img.data[j + 3] = 255;
+    }
+  }
+  octx.putImageData(img, 0, 0);
+  const ctx = canvas.getContext("2d");
+  ctx.imageSmoothingEnabled = false;
+  ctx.drawImage(off, 0, 0, S.W * s, S.H * s);
+  return ctx;
+}
+
+function marker(ctx, cell, colour) {
+  if (!cell) return;
+  const s = cellPx();
+  ctx.beginPath();
+  ctx.arc((cell[1] + 0.5) * s, (cell[0] + 0.5) * s, Math.max(3, s * 0.8), 0, 2 * Math.PI);
+  ctx.fillStyle = colour;
+  ctx.fill();
+  ctx.lineWidth = Math.max(1, s / 4);
+  ctx.strokeStyle = "#fff";
+  ctx.stroke();
+}
+
+function drawPath(ctx, path) {
+  if (!path || path.length < 2) return;
+  const s = cellPx();
+  ctx.beginPath();
+  path.forEach(([r, c], i) => (i ? ctx.lineTo : ctx.moveTo).call(ctx, (c + 0.5) * s, (r + 0.5) * s));
+  ctx.lineWidth = Math.max(2, s / 2.5);
+  ctx.strokeStyle = "#e4007c";
+  ctx.lineJoin = "round";
+  ctx.stroke();
+}
+
+function layerValues() {
+  const kind = $("layer").value;
+  const pred = S.layers.pred, truth = S.layers.true;
+  if (kind === "pred" && pred) return {v: (r, c) => pred[r][c], lo: 0, hi: 1, stops: RAMP, title: "predicted cf"};
+  if (kind === "true" && truth) return {v: (r, c) => truth.cf[r][c], lo: 0, hi: 1, stops: RAMP, title: "true cf"};
+  if (kind === "diff" && pred && truth) {
+    return {v: (r, c) => (truth.mask[r][c] === "1" ? pred[r][c] - truth.cf[r][c] : 0), lo: -1, hi: 1,
+            stops: DIVERGE, title: "predicted − true"};
+  }
+  return null;
+}
+
+function drawMap() {
+  if (!S.grid) return;
+  const layer = layerValues();
+  const ctx = paintCells($("map-canvas"), (r, c) => {
+    if (S.grid[r][c]) return WALL;
+    return layer ? interp(layer.stops, (layer.v(r, c) - layer.lo) / (layer.hi - layer.lo)) : FREE;
+  });
+  marker(ctx, S.start, "#10a050");
+  marker(ctx, S.goal, "#d02020");
+  $("colorbar-box").hidden = !layer;
+  if (layer) {
+    const bar = $("colorbar").getContext("2d");
+    for (let x = 0; x < 256; x++) {
+      bar.fillStyle = `rgb(${interp(layer.stops, x / 255).join(",")})`;
+      bar.fillRect(x, 0, 1, 12);
+    }
+    $("bar-lo").textContent = layer.lo;
+    $("bar-hi").textContent = layer.hi > 0 && layer.lo < 0 ? "+" + layer.hi : layer.hi;
+    $("bar-title").textContent = layer.title;
+  }
+  $("task-text").textContent = `start ${S.start ? S.start.join(",") : "—"}, goal ${S.goal ? S.goal.join(",") : "—"}`;
+}
+
+function drawPanel(el, res) {
+  const k = Math.min(S.step, res.expanded.length);
+  const order = new Int32Array(S.H * S.W).fill(-1);
+  for (let i = 0; i < k; i++) order[res.expanded[i][0] * S.W + res.expanded[i][1]] = i;
+  const n = Math.max(1, res.expanded.length - 1);
+  const ctx = paintCells(el.querySelector("canvas"), (r, c) => {
+    if (S.grid[r][c]) return WALL;
+    const i = order[r * S.W + c];
+    return i < 0 ? FREE : interp(RAMP, res.ordered ? i / n : 0.5);
+  });
+  if (k === res.expanded.length) drawPath(ctx, res.path);
+  marker(ctx, res.start, "#10a050");
+  marker(ctx, res.goal, "#d02020");
+}
+
+function drawPanels() {
+  const box = $("panels");
+  S.results.forEach((res, i) => drawPanel(box.children[i], res));
+  const max = Math.max(0, ...S.results.map((r) => r.expanded.length));
+  $("replay-text").textContent = `step ${Math.min(S.step, max)} / ${max}`;
+}
+
+function newPanel(res) {
+  const el = $("panel-template").content.firstElementChild.cloneNode(true);
+  el.dataset.planner = res.planner;
+  el.querySelector(".name").textContent = res.planner;
+  el.querySelector(".found").textContent = res.found ? "yes" : "no path";
+  el.querySelector(".cost").textContent = res.found ? res.cost.toFixed(6) : "—";
+  el.querySelector(".expansions").textContent = String(res.expansions);
+  el.querySelector(".time").textContent = (res.time_s * 1000).toFixed(1) + " ms";
+  el.title = res.ordered ? "" : "this planner does not report its expansion order";
+  return el;
+}
+
+// ---- state changes -----------------------------------------------------------------------------------------
+function setMap(resp) {
+  S.grid = resp.map.map((row) => Array.from(row, (ch) => ch === "@"));
+  S.H = S.grid.length;
+  S.W = S.grid[0].length;
+  S.name = resp.name;
+  S.start = resp.start || null;
+  S.goal = resp.goal || null;
+  if (resp.diagonal) $("diagonal").value = resp.diagonal;
+  $("map-name").textContent = resp.name + ` (${S.H}x${S.W})`;
+  clearResults();
+}
+
+function clearResults() {
+  S.results = [];
+  S.layers = {};
+  S.step = 0;
+  $("panels").replaceChildren();
+  $("replay").max = 0;
+  drawPanels();
+  drawMap();
+  refreshLayer();
+}
+
+async function loadMap() {
+  const src = $("map-source").value;
+  let req;
+  if (src === "suite") req = {source: "suite", index: Number($("task-index").value)};
+  else if (src === "generator") {
+    req = {source: "generator", name: $("gen-name").value, size: Number($("gen-size").value),
+           seed: Number($("gen-seed").value)};
+  } else req = {source: "file", index: Number(src.slice(5))};
+  try {
+    setMap(await post("/api/map", req));
+    status(`loaded ${S.name}`);
+  } catch (e) { status(e.message, true); }
+}
+
+async function run() {
+  if (!S.start || !S.goal) { status("set a start and a goal first", true); return; }
+  const btn = $("run");
+  btn.disabled = true;
+  $("panels").replaceChildren();
+  S.results = [];
+  try {
+    for (const name of S.planners) {
+      status(`running ${name}…`);
+      const res = await post("/api/plan", {...task(), planner: name});
+      res.start = S.start;
+      res.goal = S.goal;
+      S.results.push(res);
+      $("panels").append(newPanel(res));
+    }
+    const max = Math.max(0, ...S.results.map((r) => r.expanded.length));
+    $("replay").max = max;
+    $("replay").value = max;
+    S.step = max;
+    drawPanels();
+    status(`done: ${S.results.map((r) => `${r.planner} ${r.expansions} expansions`).join(", ")}`);
+    document.body.dataset.runs = String(Number(document.body.dataset.runs || 0) + 1);
+  } catch (e) { status(e.message, true); }
+  btn.disabled = false;
+}
+
+async function refreshLayer() {
+  const kind = $("layer").value;
+  if (kind === "none" || !S.goal || !S.grid) {
+    drawMap();
+    if (kind === "none") document.body.dataset.layer = kind;
+    return;
+  }
+  try {
+    if ((kind === "pred" || kind === "diff") && !S.layers.pred) {
+      status(`predicting cf with ${$("layer-planner").value}…`);
+      S.layers.pred = (await post("/api/predict", {map: rows(), goal: S.goal, planner: $("layer-planner").value})).cf;
+    }
+    if ((kind === "true" || kind === "diff") && !S.layers.true) {
+      S.layers.true = await post("/api/truth", {map: rows(), goal: S.goal, diagonal: $("diagonal").value});
+    }
+    status(`layer: ${$("layer").selectedOptions[0].textContent}`);
+  } catch (e) { status(e.message, true); }
+  drawMap();
+  document.body.dataset.layer = kind;
+}
+
+function cellAt(ev) {
+  const rect = $("map-canvas").getBoundingClientRect();
+  const r = Math.floor(((ev.clientY - rect.top) / rect.height) * S.H);
+  const c = Math.floor(((ev.clientX - rect.left) / rect.width) * S.W);
+  return r >= 0 && r < S.H && c >= 0 && c < S.W ? [r, c] : null;
+}
+
+let painting = false;
+function edit(ev) {
+  const cell = cellAt(ev);
+  if (!cell || !S.grid) return;
+  const mode = document.querySelector("input[name=mode]:checked").value;
+  const [r, c] = cell;
+  if (mode === "start" || mode === "goal") {
+    if (S.grid[r][c]) { status(`${mode} (${r}, ${c}) is an obstacle`, true); return; }
+    S[mode] = cell;
+    if (mode === "start") document.querySelector("input[value=goal]").checked = true;
+    S.layers = {};
+    drawMap();
+    refreshLayer();
+    status(`${mode} set to (${r}, ${c})`);
+    return;
+  }
+  const wall = mode === "wall";
+  const isEnd = (p) => p && p[0] === r && p[1] === c;
+  if (S.grid[r][c] === wall || (wall && (isEnd(S.start) || isEnd(S.goal)))) return;
+  S.grid[r][c] = wall;
+  S.layers = {};
+  painting = true;
+  drawMap();
+}
+
+function hover(ev) {
+  const cell = cellAt(ev);
+  if (!cell || !S.grid) return;
+  const [r, c] = cell;
+  const parts = [`(${r}, ${c})`, S.grid[r][c] ? "obstacle" : "free"];
+  if (S.layers.pred) parts.push(`predicted ${S.layers.pred[r][c].toFixed(3)}`);
+  if (S.layers.true) parts.push(`true ${S.layers.true.cf[r][c].toFixed(3)}`);
+  $("hover").textContent = parts.join("  ");
+}
+
+// ---- planners list -----------------------------------------------------------------------------------------
+function renderPlanners() {
+  $("planner-list").replaceChildren(...S.planners.map((name, i) => {
+    const li = document.createElement("li");
+    li.textContent = name + " ";
+    const x = document.createElement("button");
+    x.type = "button";
+    x.textContent = "×";
+    x.title = `remove ${name}`;
+    x.onclick = () => { S.planners.splice(i, 1); renderPlanners(); };
+    li.append(x);
+    return li;
+  }));
+}
+
+const PARAM = /^([\w-]+):([A-Z]+)$/;  // a form such as wastar:W takes a parameter
+function addPlanner() {
+  const form = $("planner-kind").value;
+  const m = form.match(PARAM);
+  const name = m ? `${m[1]}:${$("planner-arg").value.trim()}` : form;
+  if (!S.planners.includes(name)) S.planners.push(name);
+  renderPlanners();
+}
+
+// ---- start-up ----------------------------------------------------------------------------------------------
+function options(select, items) {
+  select.replaceChildren(...items.map(([value, text]) => new Option(text, value)));
+}
+
+function stopPlay() {
+  if (S.playing) clearInterval(S.playing);
+  S.playing = null;
+  $("play").textContent = "Play";
+}
+
+async function init() {
+  const info = await (await fetch("/api/info")).json();
+  S.info = info;
+  const sources = info.maps.map((m, i) => [`file:${i}`, `${m.name} (${m.shape.join("x")})`]);
+  if (info.suite) sources.push(["suite", `suite ${info.suite.name} (${info.suite.tasks} tasks)`]);
+  sources.push(["generator", "generator sample"]);
+  options($("map-source"), sources);
+  options($("gen-name"), info.generators.map((g) => [g, g]));
+  options($("diagonal"), info.diagonals.map((d) => [d, d]));
+  options($("planner-kind"), info.planners.map((p) => [p, p]));
+  const learned = info.planners.filter((p) => p.startsWith("upath") || p === "transpath");
+  options($("layer-planner"), learned.map((p) => [p, p]));
+  if (info.suite) $("task-index").max = info.suite.tasks - 1;
+  if (info.suite) $("task-count").textContent = `of ${info.suite.tasks}`;
+  $("map-source").onchange = () => {
+    $("suite-opts").hidden = $("map-source").value !== "suite";
+    $("gen-opts").hidden = $("map-source").value !== "generator";
+  };
+  $("map-source").onchange();
+  $("planner-kind").onchange = () => { $("planner-arg").hidden = !PARAM.test($("planner-kind").value); };
+  $("load-map").onclick = loadMap;
+  $("add-planner").onclick = addPlanner;
+  $("run").onclick = run;
+  $("layer").onchange = refreshLayer;
+  $("layer-planner").onchange = () => { delete S.layers.pred; refreshLayer(); };
+  $("diagonal").onchange = () => { delete S.layers.true; refreshLayer(); };
+  $("replay").oninput = () => { stopPlay(); S.step = Number($("replay").value); drawPanels(); };
+  $("play").onclick = () => {
+    if (S.playing) { stopPlay(); return; }
+    const max = Number($("replay").max);
+    if (S.step >= max) S.step = 0;
+    $("play").textContent = "Pause";
+    const inc = Math.max(1, Math.ceil(max / 150));  // about 5 s at 30 frames a second, whatever the size
+    S.playing = setInterval(() => {
+      S.step = Math.min(max, S.step + inc);
+      $("replay").value = S.step;
+      drawPanels();
+      if (S.step >= max) stopPlay();
+    }, 33);
+  };
+  $("download").onclick = async () => {
+    try {
+      const text = await post("/api/export", {map: rows()});
+      const a = document.createElement("a");
+      a.href = URL.createObjectURL(new Blob([text], {type: "text/plain"}));
+      a.download = (S.name.replace(/[^\w.-]+/g, "_") || "map") + ".map";
+      a.click();
+      URL.revokeObjectURL(a.href);
+    } catch (e) { status(e.message, true); }
+  };
+  const canvas = $("map-canvas");
+  canvas.onmousedown = edit;
+  canvas.onmousemove = (ev) => { hover(ev); if (painting && ev.buttons) edit(ev); };
+  window.onmouseup = () => { if (painting) { painting = false; clearResults(); } };
+  renderPlanners();
+  if (info.maps.length || info.suite) await loadMap();
+  else { $("map-source").value = "generator"; $("map-source").onchange(); await loadMap(); }
+  document.body.dataset.ready = "1";
+}
+
+init().catch((e) => status(`could not start: ${e.message}`, true));
