@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 import subprocess
 import sys
 import tempfile
@@ -70,6 +71,7 @@ def main() -> None:
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
     rows = []
+    load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         old = base_kernels(args.base, Path(tmp))
         for size, n in ((64, args.tasks), (128, max(100, args.tasks // 4))):
@@ -92,7 +94,8 @@ def main() -> None:
     lines = ["## Expansion order recording (`benchmarks/bench_order.py`)\n", stamp() + "\n",
              f"Median over {args.rounds} interleaved rounds, µs per task; `base kernel` is `_kernels.py` at "
              f"`{args.base}` (before the order recording), compiled beside this tree's in one process. "
-             "The CPU was shared with other jobs: read the ratios, not the absolute times.\n",
+             f"1-minute load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end, on "
+             f"{os.cpu_count()} cores: read the ratios, not the absolute times.\n",
              "| size | tasks | mean expansions | base kernel (batch) | this kernel (batch) | this / base | "
              "astar() | astar(record_order=True) | record / default |", "|" + "---|" * 9]
     for size, n, mean_exp, m in rows:
