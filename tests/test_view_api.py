@@ -69,7 +69,7 @@ def call(url, route, body=None, raw=None, ctype="application/json"):
     data = raw if raw is not None else (None if body is None else json.dumps(body).encode())
     req = urllib.request.Request(url + route.lstrip("/"), data=data, headers={"Content-Type": ctype})
     try:
-        with urllib.request.urlopen(req, timeout=60) as r:
+        with urllib.request.urlopen(req, timeout=600) as r:  # a bound for a starved CPU, not a timing test
             text = r.read().decode()
             return r.status, json.loads(text) if r.headers["Content-Type"].startswith("application/json") else text
     except urllib.error.HTTPError as e:
@@ -196,13 +196,18 @@ def test_transport_rules(world):
     status, got = call(url, "/api/plan", raw=b"{}", ctype="text/plain")
     assert status == 400 and "Content-Type must be application/json" in got["error"]
     host, port = world["server"].server_address[:2]
-    conn = http.client.HTTPConnection(host, port, timeout=10)
+    conn = http.client.HTTPConnection(host, port, timeout=120)
     conn.putrequest("POST", "/api/plan")
     conn.putheader("Content-Type", "application/json")
     conn.putheader("Content-Length", str(MAX_BODY + 1))
     conn.endheaders()  # the server answers from the header alone, without reading a byte of the body
     r = conn.getresponse()
     assert r.status == 400 and "over the limit" in json.loads(r.read())["error"]
+    conn.close()
+    conn = http.client.HTTPConnection(host, port, timeout=120)
+    conn.request("GET", "/api/info", headers={"Host": "rebound.example:8765"})  # a DNS-rebinding page
+    r = conn.getresponse()
+    assert r.status == 400 and "unexpected Host header" in json.loads(r.read())["error"]
     conn.close()
     for path in ("/../pyproject.toml", "/static/app.js", "/%2e%2e/%2e%2e/etc/passwd", "/app.js/../../x", "/api"):
         assert call(url, path)[0] == 404, path
@@ -252,7 +257,7 @@ def test_view_command_serves_says_where_and_stops_on_ctrl_c(world, host):
         assert status == 200 and info["maps"][0]["name"] == "figs.map"
     finally:
         p.send_signal(signal.SIGINT)
-        out, err = p.communicate(timeout=30)
+        out, err = p.communicate(timeout=300)
     assert p.returncode == 0
     assert ("not only on this machine" in err) == (host != "127.0.0.1")
 

@@ -2,7 +2,8 @@
 
 It opens the page, clicks a start and a goal on the map, runs A* and the default learned planner, and checks
 that the numbers the page shows are the library's for that task; then it shows the predicted - true cf layer
-and checks the hover readout against ``correction_factor``. A screenshot goes to pytest's tmp dir, or to
+and checks the hover readout against ``correction_factor``, replays, paints and erases obstacles and downloads
+the map. A screenshot goes to pytest's tmp dir, or to
 ``$UPATHFINDER_VIEW_SCREENSHOT`` when set (``UPATHFINDER_VIEW_SCREENSHOT=docs/img/view.png`` refreshes the
 README's picture). `.ci/run` installs Chromium, so in CI (``CI`` set) a missing browser fails instead of skipping.
 """
@@ -58,7 +59,7 @@ def page_and_task(tmp_path_factory):
             errors = []
             page.on("pageerror", lambda e: errors.append(str(e)))
             page.goto(srv.url)
-            page.wait_for_selector("body[data-ready='1']", timeout=15000)
+            page.wait_for_selector("body[data-ready='1']", timeout=120_000)
             yield page, grid, start, goal, tmp, errors
         finally:
             browser.close()
@@ -81,7 +82,7 @@ def test_click_a_task_run_planners_and_compare_with_the_library(page_and_task):
     assert page.inner_text("#task-text") == f"start {start[0]},{start[1]}, goal {goal[0]},{goal[1]}"
     assert [li.split()[0] for li in page.locator("#planner-list li").all_inner_texts()] == ["astar", "upath"]
     page.click("#run")
-    page.wait_for_selector("body[data-runs='1']", timeout=20000)
+    page.wait_for_selector("body[data-runs='1']", timeout=300_000)
     shown = {}
     for panel in page.locator(".panel.result").all():
         shown[panel.get_attribute("data-planner")] = (panel.locator(".found").inner_text(),
@@ -97,7 +98,7 @@ def test_click_a_task_run_planners_and_compare_with_the_library(page_and_task):
 
     # The difference layer: hovering the start cell reads the true cf the library computes there.
     page.select_option("#layer", "diff")
-    page.wait_for_selector("body[data-layer='diff']", timeout=20000)
+    page.wait_for_selector("body[data-layer='diff']", timeout=300_000)
     assert page.is_visible("#colorbar-box")
     click_box = page.locator("#map-canvas").bounding_box()
     h, w = grid.shape
@@ -114,4 +115,20 @@ def test_click_a_task_run_planners_and_compare_with_the_library(page_and_task):
     page.evaluate(REPLAY, max(exp))
     out = Path(os.environ.get("UPATHFINDER_VIEW_SCREENSHOT") or tmp / "view.png")
     page.screenshot(path=str(out))
-    assert out.stat().st_size > 10_000 and not errors, errors
+    assert out.stat().st_size > 10_000
+
+    # Paint a wall, erase an obstacle, download: the .map file holds exactly those two edits.
+    free = tuple(int(v) for v in np.argwhere(~grid)[len(np.argwhere(~grid)) // 2])
+    wall = tuple(int(v) for v in np.argwhere(grid)[0])
+    page.check("input[name=mode][value=wall]")
+    click_cell(page, grid, free)
+    page.check("input[name=mode][value=erase]")
+    click_cell(page, grid, wall)
+    assert page.locator(".panel.result").count() == 0  # an edited map clears the old results
+    with page.expect_download() as dl:
+        page.click("#download")
+    dl.value.save_as(tmp / "edited.map")
+    want = grid.copy()
+    want[free], want[wall] = True, False
+    assert np.array_equal(upathfinder.read_map(tmp / "edited.map"), want)
+    assert not errors, errors

@@ -10,6 +10,7 @@ started with, and learned planners may only load the shipped weights.
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import threading
 import time
@@ -138,23 +139,30 @@ class ViewData:
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def planner(self, name: object):
-        """A cached planner and the lock that serialises its use (a network is not shared across threads)."""
+        """A planner and the lock that serialises its use.
+
+        Planners with a network are cached (one per shipped weights name, so the cache is bounded) and used by
+        one thread at a time; the others cost nothing to build and are built per request, lock-free.
+        """
         from upathfinder.planners import get_planner
 
         if not isinstance(name, str) or not name or len(name) > _MAX_NAME:
             raise InputError("'planner' must be a planner name such as 'astar'")
         with self._lock:
             hit = self._planners.get(name)
-            if hit is None:
-                planner = get_planner(name)
-                weights = getattr(planner, "weights", None)
-                if weights is not None and weights not in shipped_weights():
-                    # get_planner would accept a path here; a request must never choose a file to read.
-                    raise InputError(f"planner {name!r}: the viewer loads shipped weights only "
-                                     f"({', '.join(shipped_weights())})")
-                if weights is not None and hasattr(type(planner), "model"):
-                    _ = planner.model  # load the network now: no search's time_s includes reading it
-                hit = self._planners[name] = (planner, threading.Lock())
+            if hit is not None:
+                return hit
+            planner = get_planner(name)
+            weights = getattr(planner, "weights", None)
+            if weights is None:
+                return planner, contextlib.nullcontext()
+            if weights not in shipped_weights():
+                # get_planner would accept a path here; a request must never choose a file to read.
+                raise InputError(f"planner {name!r}: the viewer loads shipped weights only "
+                                 f"({', '.join(shipped_weights())})")
+            if hasattr(type(planner), "model"):
+                _ = planner.model  # load the network now: no search's time_s includes reading it
+            hit = self._planners[name] = (planner, threading.Lock())
             return hit
 
 

@@ -78,7 +78,20 @@ class _Handler(BaseHTTPRequestHandler):
     def _error(self, status: int, message: str) -> None:
         self._json(status, {"error": " ".join(str(message).split())})
 
+    def _host_ok(self) -> bool:
+        # On loopback, a Host other than this machine's names means a page elsewhere reached us through DNS
+        # rebinding: refuse it, so no other site can read the viewer's answers.
+        if not self.server.loopback:
+            return True
+        host = (self.headers.get("Host") or "").rsplit(":", 1)[0].strip("[]").lower()
+        if host in ("localhost", "::1") or host.startswith("127."):
+            return True
+        self._error(400, "unexpected Host header (the viewer answers to localhost / 127.0.0.1 only)")
+        return False
+
     def do_GET(self) -> None:
+        if not self._host_ok():
+            return
         path = urlsplit(self.path).path
         if path in self.server.static:
             body, ctype = self.server.static[path]
@@ -111,6 +124,8 @@ class _Handler(BaseHTTPRequestHandler):
         return req
 
     def do_POST(self) -> None:
+        if not self._host_ok():
+            return
         path = urlsplit(self.path).path
         handler = _POST.get(path)
         if handler is None:
@@ -155,6 +170,7 @@ class ViewServer(ThreadingHTTPServer):
         # Searches and predictions are CPU-bound: run a few at a time and let the other requests wait.
         self.compute = threading.BoundedSemaphore(workers)
         host, port = self.server_address[:2]
+        self.loopback = is_loopback(host)
         self.url = f"http://{'[' + host + ']' if ':' in host else host}:{port}/"
 
 

@@ -259,13 +259,14 @@ function cellAt(ev) {
   return r >= 0 && r < S.H && c >= 0 && c < S.W ? [r, c] : null;
 }
 
-let painting = false;
-function edit(ev) {
+let painting = false, dirty = false;
+function edit(ev, dragging) {
   const cell = cellAt(ev);
   if (!cell || !S.grid) return;
   const mode = document.querySelector("input[name=mode]:checked").value;
   const [r, c] = cell;
   if (mode === "start" || mode === "goal") {
+    if (dragging) return;
     if (S.grid[r][c]) { status(`${mode} (${r}, ${c}) is an obstacle`, true); return; }
     S[mode] = cell;
     if (mode === "start") document.querySelector("input[value=goal]").checked = true;
@@ -280,7 +281,7 @@ function edit(ev) {
   if (S.grid[r][c] === wall || (wall && (isEnd(S.start) || isEnd(S.goal)))) return;
   S.grid[r][c] = wall;
   S.layers = {};
-  painting = true;
+  dirty = true;
   drawMap();
 }
 
@@ -380,9 +381,10 @@ async function init() {
     } catch (e) { status(e.message, true); }
   };
   const canvas = $("map-canvas");
-  canvas.onmousedown = edit;
-  canvas.onmousemove = (ev) => { hover(ev); if (painting && ev.buttons) edit(ev); };
-  window.onmouseup = () => { if (painting) { painting = false; clearResults(); } };
+  canvas.onmousedown = (ev) => { painting = true; edit(ev, false); };
+  canvas.onmousemove = (ev) => { hover(ev); if (painting && ev.buttons) edit(ev, true); };
+  // One stroke of painting is one edit: old results and layers go when the mouse is released.
+  window.onmouseup = () => { painting = false; if (dirty) { dirty = false; clearResults(); } };
   renderPlanners();
   if (info.maps.length || info.suite) await loadMap();
   else { $("map-source").value = "generator"; $("map-source").onchange(); await loadMap(); }
