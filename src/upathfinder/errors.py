@@ -1,6 +1,6 @@
 """Exception types. Every message is one line that names the offending file, key, line or value."""
 
-__all__ = ["UPathError", "InputError", "FormatError", "WeightsError"]
+__all__ = ["UPathError", "InputError", "FormatError", "WeightsError", "WorkerError"]
 
 
 class UPathError(ValueError):
@@ -17,3 +17,7 @@ class FormatError(UPathError):
 
 class WeightsError(UPathError):
     """A weights file that is missing, truncated or does not match its sidecar."""
+
+
+class WorkerError(UPathError):
+    """A worker process died (killed, out of memory) before its job was done."""

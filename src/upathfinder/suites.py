@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import threading
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +20,8 @@ import numpy as np
 from upathfinder.core.grid import Diagonal
 from upathfinder.errors import InputError
 from upathfinder.io.suite import Suite, load_suite, save_suite
-from upathfinder.maps.registry import GENERATOR_VERSION, parse_names
+from upathfinder.maps.registry import GENERATOR_VERSION, generate, parse_names
+from upathfinder.procs import stop_pool, worker_died, worker_init
 from upathfinder.progress import progress
 from upathfinder.tasks import DEFAULT_MAX_TRIES, make_task
 
@@ -71,6 +74,12 @@ def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_top
         raise InputError(f"workers must be an integer >= 1, got {workers!r}")
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")
+    if isinstance(max_tries, bool) or not isinstance(max_tries, int | np.integer) or max_tries < 1:
+        raise InputError(f"max_tries must be an integer >= 1, got {max_tries!r}")
+    for name in names:
+        # One throw-away map per topology: a size a generator cannot make (odd, not a multiple of 32, ...)
+        # fails now, not after the topologies before it were built.
+        generate(name, int(size), np.random.default_rng(0))
     jobs = [(name, int(size), int(seed), diag, int(max_tries), lo, min(lo + _CHUNK, per_topology))
             for name in names for lo in range(0, per_topology, _CHUNK)]
     total = len(names) * per_topology
@@ -80,7 +89,10 @@ def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_top
         # fork (where available) so scripts read from stdin or notebooks work too; the pool is started and
         # fed before the progress bar exists, so no bar thread is alive at fork time
         method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-        pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=mp.get_context(method))
+        main = threading.current_thread() is threading.main_thread()
+        pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=mp.get_context(method),
+                                   initializer=worker_init, initargs=(os.getpid(), main))
+    ok = False
     try:
         futures = [pool.submit(_chunk, *job) for job in jobs] if pool is not None else None
         bar = progress(total=total, desc=f"suite {size}x{size}", unit="task",
@@ -91,9 +103,12 @@ def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_top
                 bar.update(job[6] - job[5])
         finally:
             bar.close()
+        ok = True
+    except BrokenProcessPool as exc:
+        raise worker_died(exc, "suite build") from None
     finally:
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+        # on any error (a bad task, Ctrl-C, SIGTERM, a dead worker) stop the workers now, not after their chunks
+        stop_pool(pool, abort=not ok)
     maps = np.concatenate([r[0] for r in results])
     starts = np.concatenate([r[1] for r in results])
     goals = np.concatenate([r[2] for r in results])

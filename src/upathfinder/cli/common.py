@@ -1,16 +1,32 @@
-"""Argument types shared by subcommands."""
+"""Argument types and checks shared by subcommands.
+
+Every path a command writes is checked here before any work starts (a missing folder, a folder where a file
+goes, a file where a folder goes, an unwritable place), and :func:`describe_os_error` is the one place where a
+file-system error the checks could not foresee (disk full, a race) becomes the one-line message.
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import tempfile
+from pathlib import Path
 
 from upathfinder.core.grid import Diagonal
+from upathfinder.errors import InputError
 
-__all__ = ["cell", "add_diagonal"]
+__all__ = ["cell", "add_diagonal", "output_file", "output_dir", "input_file", "input_dir", "suite_arg",
+           "at_least", "describe_os_error"]
 
 
 def cell(text: str) -> tuple[int, int]:
-    """Parse ``R,C`` into (row, col)."""
+    """Parse ``R,C`` into (row, col).
+
+    Example:
+        >>> cell("3, 4")
+        (3, 4)
+    """
     parts = text.replace(" ", "").split(",")
     if len(parts) != 2 or not all(p.lstrip("-").isdigit() for p in parts):
         raise argparse.ArgumentTypeError(f"expected ROW,COL (two integers), got {text!r}")
@@ -18,6 +34,173 @@ def cell(text: str) -> tuple[int, int]:
 
 
 def add_diagonal(p: argparse.ArgumentParser, default: str = "squeeze") -> None:
+    """Add the ``--diagonal`` option (the move rule) to a parser."""
     p.add_argument("--diagonal", choices=[d.value for d in Diagonal], default=default,
                    help=f"diagonal move rule (default {default}): squeeze = target free; cut = one side free; "
                         "nocut = both sides free (Moving AI)")
+
+
+def _nonempty(path: str | os.PathLike | None, option: str) -> Path:
+    if path is None or not os.fspath(path).strip():
+        raise InputError(f"{option}: empty path")
+    return Path(path)
+
+
+def _probe_writable(folder: Path, option: str, path: Path) -> None:
+    # A real create-and-delete, not os.access: access() says yes to root everywhere (even /sys), and knows
+    # nothing of read-only mounts' quirks or full disks' inode limits.
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".upathfinder-probe-")
+    except OSError as e:
+        raise InputError(f"{option} {path}: cannot write in folder {folder} ({e.strerror or e})") from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(tmp)
+
+
+def output_file(path: str | os.PathLike | None, option: str) -> Path:
+    """Check, before any work, that a file can be written at ``path``; return it as a Path.
+
+    Its folder must exist (it is not created) and be writable; the path itself must not be a folder.
+
+    Raises:
+        InputError: naming the option and the path.
+
+    Example:
+        >>> output_file("/", "--json")
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: --json /: is a folder, expected a file name
+    """
+    p = _nonempty(path, option)
+    if p.is_dir():
+        raise InputError(f"{option} {p}: is a folder, expected a file name")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.exists():
+        raise InputError(f"{option} {p}: folder {parent} does not exist")
+    if not parent.is_dir():
+        raise InputError(f"{option} {p}: {parent} is not a folder")
+    if p.exists() and not p.is_file():
+        raise InputError(f"{option} {p}: exists and is not a regular file")
+    _probe_writable(parent, option, p)
+    return p
+
+
+def output_dir(path: str | os.PathLike | None, option: str) -> Path:
+    """Check, before any work, that ``path`` is or can become a writable folder; return it as a Path.
+
+    A missing folder is fine (the command creates it, with its parents) when its nearest existing ancestor is
+    a writable folder; nothing is created here.
+
+    Raises:
+        InputError: naming the option and the path.
+
+    Example:
+        >>> import tempfile, os
+        >>> output_dir(os.path.join(tempfile.mkdtemp(), "a", "b"), "--out").name
+        'b'
+    """
+    p = _nonempty(path, option)
+    if p.exists() and not p.is_dir():
+        raise InputError(f"{option} {p}: exists and is not a folder")
+    anc = p
+    while not anc.exists():
+        if anc.parent == anc:
+            break
+        anc = anc.parent
+    if not anc.is_dir():
+        raise InputError(f"{option} {p}: {anc} is not a folder")
+    _probe_writable(anc, option, p)
+    return p
+
+
+def input_file(path: str | os.PathLike | None, option: str) -> Path:
+    """Check that ``path`` is an existing, readable regular file.
+
+    Example:
+        >>> input_file("/nonexistent.map", "MAP")
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: MAP /nonexistent.map: no such file
+    """
+    p = _nonempty(path, option)
+    if p.is_dir():
+        raise InputError(f"{option} {p}: is a folder, expected a file")
+    if not p.exists():
+        raise InputError(f"{option} {p}: no such file")
+    if not os.access(p, os.R_OK):
+        raise InputError(f"{option} {p}: not readable")
+    return p
+
+
+def input_dir(path: str | os.PathLike | None, option: str) -> Path:
+    """Check that ``path`` is an existing folder.
+
+    Example:
+        >>> input_dir("/nonexistent", "--map-dir")
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: --map-dir /nonexistent: no such folder
+    """
+    p = _nonempty(path, option)
+    if not p.exists():
+        raise InputError(f"{option} {p}: no such folder")
+    if not p.is_dir():
+        raise InputError(f"{option} {p}: is a file, expected a folder")
+    return p
+
+
+def suite_arg(text: str, option: str = "--suite") -> str:
+    """Check a ``--suite`` value: an existing suite file, or a named suite (``upf64``, ``upf128``).
+
+    A value that is neither a file nor a known name is refused with the list of names when it looks like a
+    name (no folder, no ``.npz``), and as a missing file otherwise.
+
+    Example:
+        >>> suite_arg("upf64")
+        'upf64'
+        >>> suite_arg("upf65")
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: --suite upf65: no such file, and not a named suite (known: upf64, upf128)
+    """
+    from upathfinder.suites import NAMED_SUITES
+
+    if text in NAMED_SUITES and not os.path.exists(text):
+        return text
+    p = _nonempty(text, option)
+    if not p.exists() and p.parent == Path(".") and p.suffix == "":
+        raise InputError(f"{option} {text}: no such file, and not a named suite "
+                         f"(known: {', '.join(NAMED_SUITES)})")
+    input_file(p, option)
+    return text
+
+
+def at_least(value: int | None, option: str, lo: int = 1) -> int | None:
+    """Check an integer option (``None`` = not given passes); a negative count is never a Python slice.
+
+    Example:
+        >>> at_least(-1, "--per-topology")
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: --per-topology must be >= 1, got -1
+    """
+    if value is not None and value < lo:
+        raise InputError(f"{option} must be >= {lo}, got {value}")
+    return value
+
+
+def describe_os_error(e: OSError) -> str:
+    """One line for a file-system error: ``PATH: reason`` (both paths for a rename), else the error text.
+
+    Example:
+        >>> describe_os_error(IsADirectoryError(21, "Is a directory", "out"))
+        'out: is a directory'
+    """
+    reason = (e.strerror or str(e) or type(e).__name__).strip()
+    reason = reason[:1].lower() + reason[1:]
+    if e.filename is not None and e.filename2 is not None:
+        return f"{e.filename} -> {e.filename2}: {reason}"
+    if e.filename is not None:
+        return f"{e.filename}: {reason}"
+    return reason

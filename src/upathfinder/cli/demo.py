@@ -29,6 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from upathfinder.cli.common import output_dir
     from upathfinder.errors import InputError
     from upathfinder.eval.report import run_report
     from upathfinder.io.suite import save_suite
@@ -36,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.per_topology < 1:
         raise InputError(f"--per-topology must be >= 1, got {args.per_topology}")
-    out = Path(args.out)
+    out = output_dir(args.out, "--out")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     suite = build_suite("upf", size=64, per_topology=args.per_topology, seed=args.seed,

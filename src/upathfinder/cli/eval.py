@@ -33,7 +33,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from upathfinder.cli.common import at_least, output_file, suite_arg
     from upathfinder.eval.evaluate import evaluate
+
+    for option, path in (("--json", args.json), ("--markdown", args.markdown)):
+        if path is not None:
+            output_file(path, option)
+    suite_arg(args.suite)
+    at_least(args.per_topology, "--per-topology")
 
     result = evaluate(args.suite, args.planners or ["astar"], batch_size=args.batch_size, workers=args.workers,
                       device=args.device, progress=not args.no_progress, per_topology=args.per_topology,

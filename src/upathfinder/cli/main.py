@@ -1,18 +1,29 @@
-"""The ``upathfinder`` command. Each subcommand lives in its own module exposing ``register(subparsers)``."""
+"""The ``upathfinder`` command. Each subcommand lives in its own module exposing ``register(subparsers)``.
+
+Exit codes: 0 success, 1 a check that did not pass (``scen`` disagreement), 2 an error (one line
+``upathfinder: error: ...``: bad input, a file-system error, a dead worker), 130 Ctrl-C, 128 + N a signal N
+(143 SIGTERM, 129 SIGHUP), 141 output pipe closed (``| head``), quietly.
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import sys
 
+from upathfinder.cli.common import describe_os_error
 from upathfinder.errors import UPathError
+from upathfinder.procs import Terminated, terminate_on_signals
 
 __all__ = ["main", "build_parser"]
 
 # Module names under upathfinder.cli; each adds its parser(s) and sets ``func``. Imports here must stay cheap
 # (no torch, no matplotlib) so that ``upathfinder --help`` is instant.
 COMMANDS = ["plan", "scen", "suite", "maps", "train", "eval", "report", "demo"]
+
+_EXIT_PIPE = 141  # 128 + SIGPIPE: what a shell shows for a Unix tool whose reader went away
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,14 +43,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _error(message: str) -> int:
+    print(f"upathfinder: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _drop_stdout() -> None:
+    # The reader is gone: point stdout at /dev/null so the interpreter's final flush does not raise again.
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with terminate_on_signals():
+            code = int(args.func(args) or 0)
+            sys.stdout.flush()  # a closed pipe shows up here, inside the handlers, not at interpreter exit
+        return code
     except UPathError as e:
-        print(f"upathfinder: error: {e}", file=sys.stderr)
-        return 2
+        return _error(str(e))
+    except BrokenPipeError:
+        _drop_stdout()
+        return _EXIT_PIPE
+    except OSError as e:
+        return _error(describe_os_error(e))
+    except MemoryError:
+        return _error("out of memory (try a smaller --batch-size, --per-topology or fewer --workers)")
+    except Terminated as e:
+        print(f"upathfinder: terminated by {e.name}", file=sys.stderr)
+        return e.exit_code
     except KeyboardInterrupt:
         print("upathfinder: interrupted", file=sys.stderr)
         return 130

@@ -31,6 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from upathfinder.cli.common import at_least, output_file
     from upathfinder.maps.registry import NAMES, TRAINING, UPF
 
     if args.maps_command == "list":
@@ -39,6 +40,7 @@ def run(args: argparse.Namespace) -> int:
         print("upf:      " + ", ".join(UPF))
         print("other:    " + ", ".join(extra))
         return 0
+    output_file(args.png, "--png")
     if args.maps_command == "downsampling":
         from upathfinder.maps.sheet import downsampling_sheet
 
@@ -48,6 +50,9 @@ def run(args: argparse.Namespace) -> int:
     from upathfinder.maps.sheet import generator_sheet
 
     get_generator(args.generator)  # unknown names fail here with the valid list
+    at_least(args.size, "--size", 8)
+    at_least(args.n, "--n")
+    at_least(args.cols, "--cols")
     path = generator_sheet(args.generator, args.size, args.n, args.seed, args.png, ncols=args.cols)
     print(f"wrote {path}")
     return 0

@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from upathfinder.cli.common import add_diagonal, cell
+from upathfinder.cli.common import add_diagonal, cell, input_file, output_file
 
 __all__ = ["register", "run"]
 
@@ -27,6 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.png is not None:
+        output_file(args.png, "--png")
+    input_file(args.map, "MAP")
     from upathfinder.io.movingai import read_map
     from upathfinder.planners import get_planner
 

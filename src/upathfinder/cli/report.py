@@ -36,7 +36,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from upathfinder.cli.common import at_least, output_dir, suite_arg
     from upathfinder.eval.report import run_report
+
+    output_dir(args.out, "--out")
+    suite_arg(args.suite)
+    at_least(args.per_topology, "--per-topology")
 
     path = run_report(args.suite, args.out, planners=args.planners, per_topology=args.per_topology,
                       batch_sizes=args.batch_sizes, device=args.device, workers=args.workers,

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from upathfinder.cli.common import add_diagonal
+from upathfinder.cli.common import add_diagonal, input_dir, input_file
 
 __all__ = ["register", "run"]
 
@@ -24,6 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    input_file(args.scen, "SCEN")
+    input_dir(args.map_dir, "--map-dir")
     from upathfinder.core.astar import astar_batch
     from upathfinder.errors import FormatError
     from upathfinder.io.movingai import read_map, read_scen

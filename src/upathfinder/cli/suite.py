@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from upathfinder.cli.common import add_diagonal
+from upathfinder.cli.common import add_diagonal, at_least, input_dir, input_file, output_file
 
 __all__ = ["register", "run"]
 
@@ -61,7 +61,11 @@ def _build(args: argparse.Namespace) -> int:
     from upathfinder.tasks import DEFAULT_MAX_TRIES
 
     names = parse_names(args.topologies)
-    out = args.out or (f"upf{args.size}.npz" if names == UPF else f"suite{args.size}.npz")
+    out = args.out if args.out is not None else (f"upf{args.size}.npz" if names == UPF else f"suite{args.size}.npz")
+    output_file(out, "--out")
+    at_least(args.per_topology, "--per-topology")
+    at_least(args.workers, "--workers")
+    at_least(args.max_tries, "--max-tries")
     suite = build_suite(names, args.size, args.per_topology, args.seed, args.diagonal, workers=args.workers,
                         max_tries=args.max_tries or DEFAULT_MAX_TRIES)
     path = save_suite(suite, out)
@@ -75,6 +79,10 @@ def _show(args: argparse.Namespace) -> int:
 
     from upathfinder.io.suite import load_suite
 
+    input_file(args.file, "FILE")
+    if args.png is not None:
+        output_file(args.png, "--png")
+    at_least(args.per_topology, "--per-topology")
     suite = load_suite(args.file)
     exp = None
     if not args.no_astar:
@@ -107,6 +115,9 @@ def _from_scen(args: argparse.Namespace) -> int:
     from upathfinder.io.movingai import read_map, read_scen
     from upathfinder.io.suite import Suite, save_suite
 
+    input_file(args.scen, "SCEN")
+    input_dir(args.map_dir, "--map-dir")
+    output_file(args.out, "--out")
     rows = read_scen(args.scen)
     if not rows:
         raise FormatError(f"{args.scen}: no scenario rows")

@@ -91,6 +91,9 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
+    from upathfinder.cli.common import output_dir
+
+    output_dir(args.out, "--out")  # before torch loads: an --out that is a file fails in a blink
     import torch
 
     if getattr(args, "threads", None):

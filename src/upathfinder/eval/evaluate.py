@@ -32,6 +32,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from upathfinder.errors import InputError
+from upathfinder.eval.checks import check_suite
 from upathfinder.eval.metrics import keep_mask
 from upathfinder.eval.pool import SearchPool, default_workers
 from upathfinder.eval.results import RUNTIME_KEYS, EvalResult, PlannerRun, _device_label, machine_info
@@ -132,15 +133,15 @@ class Evaluator:
         self._warm: dict[int, Planner] = {}
         self._pool = SearchPool(suite, self.workers)
 
-    def close(self) -> None:
-        """Stop the workers and delete the shared files."""
-        self._pool.close()
+    def close(self, abort: bool = False) -> None:
+        """Stop the workers (``abort``: without waiting for running chunks) and delete the shared files."""
+        self._pool.close(abort=abort)
 
     def __enter__(self) -> Evaluator:
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, *exc) -> None:
+        self.close(abort=exc_type is not None)
 
     def run(self, planner: Planner, indices: np.ndarray | None = None, *, batch_size: int = 32,
             desc: str | None = None) -> PlannerRun:
@@ -272,14 +273,15 @@ def run_planners(ev: Evaluator, planners: Sequence[Planner], *, batch_size: int 
     s = ev.suite
     names = [p.name for p in planners]
     baseline = next((p for p in planners if p.name == "astar" and _is_baseline(p)), None)
-    runs: dict[str, PlannerRun] = {"astar": ev.run(baseline or AStarPlanner("astar"), batch_size=batch_size)}
+    where = suite_path or s.source or "<memory>"
+    base_run = ev.run(baseline or AStarPlanner("astar"), batch_size=batch_size)
+    kept = keep_mask(s.starts, s.goals, base_run.cost, base_run.found)
+    check_suite(s, base_run.cost, base_run.found, kept, where)  # before the other planners: fail fast
+    runs: dict[str, PlannerRun] = {"astar": base_run}
     for p in planners:
         if p is not baseline:
             runs[p.name] = ev.run(p, batch_size=batch_size)
-    base_run = runs["astar"]
-    kept = keep_mask(s.starts, s.goals, base_run.cost, base_run.found)
     label = _device_label(device) if any(p.learned for p in planners) else "cpu (no network)"
     date = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-    where = suite_path or s.source or "<memory>"
     return EvalResult(s, where, names, runs, kept, batch_size, ev.workers, device, label, date)
 

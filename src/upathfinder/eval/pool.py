@@ -11,14 +11,16 @@ import math
 import multiprocessing as mp
 import os
 import shutil
-import tempfile
+import threading
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
 
 from upathfinder.core.astar import astar_batch
 from upathfinder.io.suite import Suite
+from upathfinder.procs import scratch_dir, stop_pool, worker_died, worker_init
 
 __all__ = ["default_workers", "SearchPool"]
 
@@ -80,14 +82,15 @@ def _warm() -> int:
 
 def _scratch_dir(nbytes: int) -> str:
     # tmpfs when it has room (memory speed); else the temp folder, where the page cache serves the reads.
+    # Named upathfinder-eval-<pid>-*: a run killed with SIGKILL leaves it, and the next pool sweeps it.
     shm = "/dev/shm"
     if os.path.isdir(shm):
         try:
             if shutil.disk_usage(shm).free > 4 * nbytes + (256 << 20):
-                return tempfile.mkdtemp(prefix="upathfinder-eval-", dir=shm)
+                return scratch_dir("eval", root=shm)
         except OSError:
             pass
-    return tempfile.mkdtemp(prefix="upathfinder-eval-")
+    return scratch_dir("eval")
 
 
 class SearchPool:
@@ -106,8 +109,11 @@ class SearchPool:
         else:
             try:
                 self._start()
+            except BrokenProcessPool as exc:
+                self.close(abort=True)
+                raise worker_died(exc, "search") from None
             except BaseException:
-                self.close()
+                self.close(abort=True)
                 raise
 
     def _start(self) -> None:
@@ -118,13 +124,16 @@ class SearchPool:
         np.save(self.maps_path, self.suite.maps)
         np.save(self.cells_path, np.stack([self.suite.starts, self.suite.goals], axis=1))
         # spawn, not fork: the parent may hold torch/OpenMP threads, which fork does not copy safely
-        self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"))
+        main = threading.current_thread() is threading.main_thread()
+        self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
+                                         initializer=worker_init, initargs=(os.getpid(), main))
         for f in [self._pool.submit(_warm) for _ in range(self.workers)]:
             f.result()
 
-    def close(self) -> None:
+    def close(self, abort: bool = False) -> None:
+        """Stop the workers (``abort``: at once, without waiting for running chunks) and delete the files."""
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+            stop_pool(self._pool, abort=abort)
             self._pool = None
         self._hbuf = None
         if self._dir is not None:
@@ -134,8 +143,8 @@ class SearchPool:
     def __enter__(self) -> SearchPool:
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, *exc) -> None:
+        self.close(abort=exc_type is not None)
 
     def _heuristic_file(self, h: np.ndarray) -> tuple[str, int]:
         """Copy a block of heuristic maps into the shared file (grown, under a new name, when too small)."""
@@ -184,6 +193,8 @@ class SearchPool:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in done:
                     store(futures[f], f.result())
+        except BrokenProcessPool as exc:
+            raise worker_died(exc, "search") from None
         except BaseException:
             for f in futures:
                 f.cancel()

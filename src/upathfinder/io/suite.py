@@ -252,6 +252,8 @@ def load_suite(path: str | os.PathLike) -> Suite:
         upathfinder.errors.FormatError: /nonexistent.npz: no such file
     """
     where = str(path)
+    if os.path.isdir(path):
+        raise FormatError(f"{where}: is a folder, not a suite file")
     if not os.path.isfile(path):
         raise FormatError(f"{where}: no such file")
     try:

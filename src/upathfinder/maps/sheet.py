@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from upathfinder.errors import InputError
+from upathfinder.io.atomic import atomic_open
 
 __all__ = ["draw_sheet", "suite_sheet", "generator_sheet", "downsampling_sheet", "RULES"]
 
@@ -73,7 +74,8 @@ def draw_sheet(rows: Sequence[Sequence[np.ndarray]], path: str | os.PathLike, *,
             ax.set_title(f"{grid.mean():.2f}", fontsize=6, pad=2)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=dpi)
+    with atomic_open(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=dpi)
     return path
 
 
@@ -87,6 +89,8 @@ def suite_sheet(suite, path: str | os.PathLike, per_topology: int = 5) -> Path:
         >>> suite_sheet(s, os.path.join(tempfile.mkdtemp(), "a.png")).suffix
         '.png'
     """
+    if isinstance(per_topology, bool) or not isinstance(per_topology, int | np.integer) or per_topology < 1:
+        raise InputError(f"per_topology must be an integer >= 1, got {per_topology!r}")  # -1 is no slice here
     rows, marks, labels = [], [], []
     for name in suite.topologies:
         idx = np.flatnonzero(suite.topology == name)[:per_topology]

@@ -1,0 +1,251 @@
+"""Processes and signals: worker pools that stop cleanly, scratch folders that can be found again.
+
+Rules (the command line and every pool follow them; ``docs/ARCHITECTURE.md`` "Failure behaviour"):
+
+- SIGTERM and SIGHUP take the path of Ctrl-C: :func:`terminate_on_signals` turns them into :class:`Terminated`
+  (a ``KeyboardInterrupt``), so every ``finally`` and ``except BaseException`` that cleans up after Ctrl-C
+  (worker pools, scratch folders, atomic writes) runs for them too. The command exits ``128 + signal``.
+- Workers ignore SIGINT, SIGTERM and SIGHUP from the terminal and leave stopping to their parent, which
+  :func:`stop_pool` does (cancel, terminate, kill after a bound), so a pool is never left behind.
+- A worker whose parent dies (even by SIGKILL, which nothing can catch) exits on its own: ``PR_SET_PDEATHSIG``
+  on Linux, and a watchdog thread that compares ``os.getppid()`` with the parent everywhere.
+- Scratch folders are named ``upathfinder-<kind>-<pid>-<random>``; :func:`sweep_stale` removes the ones whose
+  owner pid is no longer alive (what a SIGKILLed run leaves), and every new pool calls it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import re
+import shutil
+import signal
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+
+from upathfinder.errors import WorkerError
+
+__all__ = ["Terminated", "terminate_on_signals", "worker_init", "stop_pool", "worker_died", "scratch_dir",
+           "scratch_roots", "sweep_stale", "SCRATCH_PREFIX"]
+
+#: Every scratch folder is ``SCRATCH_PREFIX + "<kind>-<pid>-<random>"``.
+SCRATCH_PREFIX = "upathfinder-"
+_SCRATCH_RE = re.compile(r"^upathfinder-([a-z]+)-(\d+)-[A-Za-z0-9_]+$")
+_SIGNALS = tuple(s for s in (getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)) if s is not None)
+_PR_SET_PDEATHSIG = 1
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread when SIGTERM or SIGHUP arrives; ``signum`` says which.
+
+    A ``KeyboardInterrupt`` on purpose: code that cleans up after Ctrl-C cleans up after a kill too.
+
+    Example:
+        >>> import signal
+        >>> Terminated(signal.SIGTERM).exit_code
+        143
+    """
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = int(signum)
+
+    @property
+    def exit_code(self) -> int:
+        """``128 + signum``, what a shell reports for a process killed by that signal."""
+        return 128 + self.signum
+
+    @property
+    def name(self) -> str:
+        """The signal's name, e.g. ``SIGTERM``."""
+        try:
+            return signal.Signals(self.signum).name
+        except ValueError:
+            return f"signal {self.signum}"
+
+
+@contextlib.contextmanager
+def terminate_on_signals() -> Iterator[None]:
+    """Within the block, SIGTERM/SIGHUP raise :class:`Terminated` in the main thread (once; repeats are ignored
+    while the clean-up runs). Outside the main thread it does nothing (Python allows handlers only there).
+
+    Example:
+        >>> with terminate_on_signals():
+        ...     pass
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    fired: list[int] = []
+
+    def handler(signum, frame):
+        if fired:
+            return  # a second kill must not interrupt the clean-up of the first
+        fired.append(signum)
+        raise Terminated(signum)
+
+    old = {s: signal.signal(s, handler) for s in _SIGNALS}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+# ----------------------------------------------------------------------------------------------- workers
+
+
+def worker_init(parent_pid: int, pdeathsig: bool = True) -> None:
+    """Initializer of every worker process: leave signals to the parent, exit when the parent is gone.
+
+    Args:
+        parent_pid: pid of the process that owns the pool.
+        pdeathsig: also ask Linux to SIGKILL this worker when its parent dies. Only safe when the pool's
+            processes are started from the parent's main thread (Linux ties it to the creating thread).
+
+    Example:
+        >>> from concurrent.futures import ProcessPoolExecutor
+        >>> pool = ProcessPoolExecutor(1, initializer=worker_init, initargs=(os.getpid(),))  # doctest: +SKIP
+    """
+    # Ctrl-C and a hang-up reach the whole process group: the parent alone decides, and stops us with SIGTERM,
+    # which must kill at once (a forked worker would otherwise inherit the parent's raising handler, and the
+    # pool would send the exception back as a job result instead of exiting).
+    for s in (signal.SIGINT, *_SIGNALS):
+        signal.signal(s, signal.SIG_DFL if s == getattr(signal, "SIGTERM", None) else signal.SIG_IGN)
+    if pdeathsig and sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent_pid:
+        os._exit(1)  # the parent died before the watchdog existed
+    threading.Thread(target=_watch_parent, args=(parent_pid,), name="upathfinder-parent-watch",
+                     daemon=True).start()
+
+
+def _watch_parent(parent_pid: int, every: float = 0.5) -> None:
+    while True:
+        time.sleep(every)
+        if os.getppid() != parent_pid:
+            os._exit(1)  # orphaned: nobody will read our results, and we hold the caller's pipes open
+
+
+def stop_pool(pool: ProcessPoolExecutor | None, *, abort: bool, timeout: float = 5.0) -> None:
+    """Shut a process pool down: wait for it normally, or (``abort``) cancel, terminate and reap its workers.
+
+    On abort each worker gets SIGTERM, then SIGKILL if it is still alive after ``timeout`` seconds; the call
+    returns only when every worker has been reaped, so no process outlives it.
+
+    Example:
+        >>> stop_pool(None, abort=True)
+    """
+    if pool is None:
+        return
+    if not abort:
+        pool.shutdown(wait=True, cancel_futures=True)
+        return
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(max(0.0, deadline - time.monotonic()))
+            if p.is_alive():
+                p.kill()
+                p.join(timeout)
+    with contextlib.suppress(Exception):
+        pool.shutdown(wait=True)  # joins the pool's manager thread (its workers are gone now)
+
+
+def worker_died(exc: BrokenProcessPool, what: str) -> WorkerError:
+    """The one-line error for a pool whose worker died (killed, out of memory, crashed).
+
+    Example:
+        >>> from concurrent.futures.process import BrokenProcessPool
+        >>> str(worker_died(BrokenProcessPool(), "search"))[:40]
+        'a search worker process died (killed or'
+    """
+    return WorkerError(f"a {what} worker process died (killed or out of memory?); nothing was written. "
+                       "Rerun, with fewer --workers if memory is short")
+
+
+# ----------------------------------------------------------------------------------------------- scratch
+
+
+def scratch_roots() -> list[str]:
+    """Folders where scratch folders may live: ``/dev/shm`` (when present) and the temp folder.
+
+    Example:
+        >>> tempfile.gettempdir() in scratch_roots()
+        True
+    """
+    roots = ["/dev/shm"] if os.path.isdir("/dev/shm") else []
+    tmp = tempfile.gettempdir()
+    return roots + ([tmp] if tmp not in roots else [])
+
+
+def scratch_dir(kind: str, root: str | None = None) -> str:
+    """Create a scratch folder ``upathfinder-<kind>-<pid>-<random>`` (in ``root``, default the temp folder),
+    sweeping stale ones of dead owners first.
+
+    Example:
+        >>> d = scratch_dir("doc")
+        >>> os.path.basename(d).startswith(f"upathfinder-doc-{os.getpid()}-")
+        True
+        >>> os.rmdir(d)
+    """
+    if not re.fullmatch(r"[a-z]+", kind):
+        raise ValueError(f"scratch kind must be lower-case letters, got {kind!r}")
+    sweep_stale()
+    return tempfile.mkdtemp(prefix=f"{SCRATCH_PREFIX}{kind}-{os.getpid()}-", dir=root)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's process: alive
+    return True
+
+
+def sweep_stale(roots: list[str] | None = None) -> list[str]:
+    """Remove scratch folders (ours: same user) whose owner pid is dead; returns the removed paths.
+
+    A reused pid keeps a stale folder until that process ends too: never removing a live run's files
+    matters more than removing a dead one's at once.
+
+    Example:
+        >>> isinstance(sweep_stale(), list)
+        True
+    """
+    removed = []
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    for root in roots if roots is not None else scratch_roots():
+        try:
+            entries = list(os.scandir(root))
+        except OSError:
+            continue
+        for e in entries:
+            m = _SCRATCH_RE.match(e.name)
+            if m is None or int(m.group(2)) == os.getpid():
+                continue
+            try:
+                st = e.stat(follow_symlinks=False)
+            except OSError:
+                continue
+            if (uid is not None and st.st_uid != uid) or not e.is_dir(follow_symlinks=False):
+                continue
+            if not _pid_alive(int(m.group(2))):
+                shutil.rmtree(e.path, ignore_errors=True)
+                removed.append(e.path)
+    return removed
