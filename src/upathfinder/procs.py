@@ -170,7 +170,7 @@ def worker_died(exc: BrokenProcessPool, what: str) -> WorkerError:
 
     Example:
         >>> from concurrent.futures.process import BrokenProcessPool
-        >>> str(worker_died(BrokenProcessPool(), "search"))[:40]
+        >>> str(worker_died(BrokenProcessPool(), "search"))[:39]
         'a search worker process died (killed or'
     """
     return WorkerError(f"a {what} worker process died (killed or out of memory?); nothing was written. "

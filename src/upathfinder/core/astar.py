@@ -45,7 +45,14 @@ def _key_bits(grids: np.ndarray) -> int:
 
 
 def check_weight(weight: float) -> float:
-    """Validate a WA* weight: a finite number >= 0 (1 = A*, 0 = Dijkstra order)."""
+    """Validate a WA* weight: a finite number >= 0 (1 = A*, 0 = Dijkstra order); not a bool or a string.
+
+    Example:
+        >>> check_weight(2)
+        2.0
+    """
+    if isinstance(weight, bool | np.bool_ | str | bytes):
+        raise InputError(f"weight must be a number, got {weight!r}")  # float("2") and float(True) would pass
     try:
         w = float(weight)
     except (TypeError, ValueError):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from enum import Enum
 
@@ -65,12 +66,31 @@ def check_grid(grid: object, name: str = "grid") -> np.ndarray:
     return np.ascontiguousarray(grid)
 
 
+def _integral(v: object) -> bool:
+    # bool is an int to Python, and int("3") parses: both would be a cell by accident (True -> row 1)
+    if isinstance(v, bool | np.bool_ | str | bytes):
+        return False
+    if isinstance(v, numbers.Integral):
+        return True
+    return isinstance(v, float | np.floating) and math.isfinite(v) and float(v).is_integer()
+
+
 def check_cell(grid: np.ndarray, cell: Sequence[int], name: str) -> tuple[int, int]:
-    """Validate a (row, col) cell: two integers, in bounds, on a free cell."""
+    """Validate a (row, col) cell: two integers (not bools, not strings), in bounds, on a free cell.
+
+    Example:
+        >>> check_cell(np.zeros((2, 2), bool), (1, 0), "start")
+        (1, 0)
+        >>> check_cell(np.zeros((2, 2), bool), (True, 0), "start")
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: start must be a (row, col) pair of integers, got (True, 0)
+    """
     try:
-        r, c = (int(v) for v in cell)
-        if any(float(v) != int(v) for v in cell):
+        vals = list(cell)
+        if len(vals) != 2 or not all(_integral(v) for v in vals):
             raise ValueError
+        r, c = (int(v) for v in vals)
     except (TypeError, ValueError):
         raise InputError(f"{name} must be a (row, col) pair of integers, got {cell!r}") from None
     h, w = grid.shape
