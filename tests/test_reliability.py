@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -111,6 +112,8 @@ def _command(args: list[str], cwd: Path):
             if _alive(pid, start):
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(pid, signal.SIGKILL)
+        for d in _scratch(p.pid, [cwd, Path("/dev/shm")]):
+            shutil.rmtree(d, ignore_errors=True)  # a failed SIGKILL test must not leave RAM-backed files
         out.close()
         err.close()
 
@@ -222,6 +225,20 @@ def test_dead_search_worker_fails_fast_with_one_line(tmp_path, slow_suite):
         assert "Traceback" not in _stderr(tmp_path)
         assert _wait(lambda: _all_gone(seen), GONE_BOUND)
         assert _scratch(p.pid, roots) == []
+
+
+@needs_proc
+def test_dead_suite_worker_fails_fast_with_one_line(tmp_path):
+    args = ["suite", "build", "--size", "64", "--per-topology", "600", "--workers", "2", "--out", "s.npz"]
+    with _command(args, tmp_path) as (p, seen):
+        _ready(p, seen, 2, "suite build", tmp_path)
+        os.kill(next(iter(seen)), signal.SIGKILL)
+        assert p.wait(timeout=60) == 2
+        err = _stderr(tmp_path)
+        assert err.strip().splitlines()[-1].startswith("upathfinder: error: a suite build worker process died")
+        assert "Traceback" not in err
+        assert _wait(lambda: _all_gone(seen), GONE_BOUND)
+        assert _leftovers(tmp_path) == []
 
 
 def test_sigterm_and_sighup_raise_terminated_in_the_block():
