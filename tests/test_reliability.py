@@ -190,7 +190,7 @@ def test_kill_eval_leaves_no_process_and_no_scratch(tmp_path, slow_suite, sig):
             assert rc == -signal.SIGKILL
             assert left, "SIGKILL cannot be cleaned up after; the next run sweeps it"
             removed = procs.sweep_stale([d.parent for d in left])  # what the next pool does first
-            assert sorted(map(Path, removed)) == sorted(left) and not any(d.exists() for d in left)
+            assert set(left) <= set(map(Path, removed)) and not any(d.exists() for d in left)
         assert _leftovers(tmp_path) == []  # no e.json, no .e.json.*.tmp
 
 

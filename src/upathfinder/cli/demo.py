@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from upathfinder.cli.common import output_dir
+    from upathfinder.cli.common import at_least, output_dir
     from upathfinder.errors import InputError
     from upathfinder.eval.report import run_report
     from upathfinder.io.suite import save_suite
@@ -38,6 +38,13 @@ def run(args: argparse.Namespace) -> int:
     if args.per_topology < 1:
         raise InputError(f"--per-topology must be >= 1, got {args.per_topology}")
     out = output_dir(args.out, "--out")
+    # what run_report would refuse, refused before the suite is built
+    from upathfinder.eval.sections import _check_batch_sizes
+    from upathfinder.nn.infer import resolve_device
+
+    _check_batch_sizes(args.batch_sizes)
+    at_least(args.workers, "--workers")
+    resolve_device(args.device)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     suite = build_suite("upf", size=64, per_topology=args.per_topology, seed=args.seed,
