@@ -149,9 +149,10 @@ def _serpentine(n: int) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def slow_suite(tmp_path_factory) -> Path:
-    """8,000 copies of one 64x64 serpentine task (A* expands ~2,700 cells each): tens of seconds of search."""
+    """2,000 copies of one 64x64 serpentine task (A* expands ~2,700 cells each); with 96 planners, tens of
+    seconds of search on any machine, from a small file."""
     g = _serpentine(64)
-    n = 8000
+    n = 2000
     start, goal = (0, 0), (63, 63)
     cost = upathfinder.astar(g, start, goal).cost
     s = Suite(np.broadcast_to(g, (n, 64, 64)).copy(), np.tile(start, (n, 1)), np.tile(goal, (n, 1)),
@@ -160,7 +161,7 @@ def slow_suite(tmp_path_factory) -> Path:
 
 
 def _eval_args(suite: Path) -> list[str]:
-    planners = [a for i in range(1, 25) for a in ("--planner", f"wastar:1.{i:02d}")]
+    planners = [a for i in range(1, 97) for a in ("--planner", f"wastar:1.{i:02d}")]
     return ["eval", "--suite", str(suite), *planners, "--workers", "2", "--no-progress", "--json", "e.json"]
 
 
@@ -197,7 +198,7 @@ def test_kill_eval_leaves_no_process_and_no_scratch(tmp_path, slow_suite, sig):
 @needs_proc
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGKILL"])
 def test_kill_suite_build_leaves_no_process_and_no_file(tmp_path, sig):
-    args = ["suite", "build", "--size", "64", "--per-topology", "600", "--workers", "2", "--out", "s.npz"]
+    args = ["suite", "build", "--size", "64", "--per-topology", "2000", "--workers", "2", "--out", "s.npz"]
     with _command(args, tmp_path) as (p, seen):
         _ready(p, seen, 2, "suite build", tmp_path)
         os.kill(p.pid, getattr(signal, sig))
@@ -229,7 +230,7 @@ def test_dead_search_worker_fails_fast_with_one_line(tmp_path, slow_suite):
 
 @needs_proc
 def test_dead_suite_worker_fails_fast_with_one_line(tmp_path):
-    args = ["suite", "build", "--size", "64", "--per-topology", "600", "--workers", "2", "--out", "s.npz"]
+    args = ["suite", "build", "--size", "64", "--per-topology", "2000", "--workers", "2", "--out", "s.npz"]
     with _command(args, tmp_path) as (p, seen):
         _ready(p, seen, 2, "suite build", tmp_path)
         os.kill(next(iter(seen)), signal.SIGKILL)
