@@ -25,7 +25,7 @@ import pytest
 import upathfinder
 from upathfinder import procs
 from upathfinder.cli.main import main
-from upathfinder.errors import FormatError, InputError
+from upathfinder.errors import FormatError, InputError, WeightsError
 from upathfinder.eval.evaluate import evaluate
 from upathfinder.io.suite import Suite, save_suite
 
@@ -421,6 +421,8 @@ def test_weights_folder_and_unknown_suite_name_read_well(place, capsys):
     (place[0] / "w.json").write_text("{}")
     err = _run_bad(capsys, ["plan", "m.map", "--start", "0,0", "--goal", "7,7", "--planner", "upath:w.safetensors"])
     assert "is a folder" in err
+    with pytest.raises(WeightsError, match="d: is a folder"):
+        upathfinder.load_model(place[0] / "d")
     err = _run_bad(capsys, ["eval", "--suite", "upf65"])
     assert "upf64" in err and "upf128" in err
     assert "is a folder" in _run_bad(capsys, ["eval", "--suite", "d"])
@@ -498,3 +500,14 @@ def test_cells_accepted_only_as_integers(cell):
 def test_weight_accepted_only_as_a_number(weight):
     with pytest.raises(InputError, match="weight"):
         upathfinder.astar(np.zeros((4, 4), bool), (0, 0), (3, 3), weight=weight)
+
+
+def test_atomic_writer_refuses_a_folder_and_a_file_as_folder(tmp_path):
+    from upathfinder.io.atomic import atomic_write_text
+
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(InputError, match="is a folder"):
+        atomic_write_text(tmp_path, "x")
+    with pytest.raises(InputError, match="is not a folder"):
+        atomic_write_text(tmp_path / "f" / "x.txt", "x")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]

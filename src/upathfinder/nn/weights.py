@@ -130,8 +130,9 @@ def read_meta(path_or_name: str | os.PathLike) -> dict:
     """
     st_path = resolve(path_or_name)
     js_path = _paths(st_path)[1]
-    if st_path.is_dir():
-        raise WeightsError(f"{st_path}: is a folder, not a weights file")
+    for given in (st_path, Path(path_or_name)):
+        if given.is_dir() and st_path.parent != WEIGHTS_DIR:
+            raise WeightsError(f"{given}: is a folder, not a weights file")
     if not st_path.exists():
         hint = " (the default UPath model is not trained/shipped yet)" if str(path_or_name) == "upath" else ""
         raise WeightsError(f"{st_path}: weights file not found{hint}")
