@@ -15,7 +15,9 @@ How a planner is run (the same for all of them, so runtimes compare):
 The phases alternate block by block and never overlap, so ``runtime_s = predict_s + search_s`` exactly.
 
 Baseline: ``astar`` always runs, on every task, because every ratio is against it. It appears in the output
-(table and JSON ``planners``) only when it was requested; its run is then shared, not repeated. Every planner
+(table and JSON ``planners``) only when it was requested; its run is then shared, not repeated. Its costs are
+compared with the suite's stored costs before any other planner runs (:mod:`upathfinder.eval.checks`): a suite
+that disagrees, has an unreachable task, or keeps no task is refused. Every planner
 runs on every task of the suite (that is what ``runtime_s`` times); the metrics use the kept tasks only (see
 :mod:`upathfinder.eval.metrics`).
 """
