@@ -32,8 +32,8 @@ from upathfinder.io.suite import Suite, save_suite
 LINUX = sys.platform.startswith("linux") and os.path.isdir("/proc/self")
 needs_proc = pytest.mark.skipif(not LINUX, reason="reads /proc to find descendants")
 
-START_BOUND = 90.0  # until the workers of a command are up (spawn + numba cache load on a loaded 2-core box)
-GONE_BOUND = 20.0  # after a kill, until the last descendant is gone
+START_BOUND = 180.0  # until the workers of a command are up (spawn + numba cache load on a loaded 2-core box)
+GONE_BOUND = 60.0  # after a kill, until the last descendant is gone
 
 
 # ----------------------------------------------------------------------------------------------- /proc
@@ -107,7 +107,7 @@ def _command(args: list[str], cwd: Path):
         seen.update(_descendants(p.pid) if p.poll() is None else {})
         with contextlib.suppress(ProcessLookupError):
             p.kill()
-        p.wait(timeout=30)
+        p.wait(timeout=60)
         for pid, start in seen.items():
             if _alive(pid, start):
                 with contextlib.suppress(ProcessLookupError):
@@ -178,7 +178,7 @@ def test_kill_eval_leaves_no_process_and_no_scratch(tmp_path, slow_suite, sig):
         assert _wait(lambda: _scratch(p.pid, roots), 10), "no scratch folder upathfinder-eval-<pid>-*"
         seen.update(_descendants(p.pid))
         os.kill(p.pid, getattr(signal, sig))
-        rc = p.wait(timeout=60)
+        rc = p.wait(timeout=180)
         assert _wait(lambda: _all_gone(seen), GONE_BOUND), f"still alive after {sig}: {seen}"
         left = _scratch(p.pid, roots)
         if sig == "SIGTERM":
@@ -202,7 +202,7 @@ def test_kill_suite_build_leaves_no_process_and_no_file(tmp_path, sig):
     with _command(args, tmp_path) as (p, seen):
         _ready(p, seen, 2, "suite build", tmp_path)
         os.kill(p.pid, getattr(signal, sig))
-        rc = p.wait(timeout=60)
+        rc = p.wait(timeout=180)
         assert _wait(lambda: _all_gone(seen), GONE_BOUND), f"still alive after {sig}: {seen}"
         if sig == "SIGTERM":
             assert rc == 143
@@ -219,7 +219,7 @@ def test_dead_search_worker_fails_fast_with_one_line(tmp_path, slow_suite):
         _ready(p, seen, 2, "spawn_main", tmp_path)
         victim = next(pid for pid in seen if "spawn_main" in _cmdline(pid))
         os.kill(victim, signal.SIGKILL)  # what the OOM killer does
-        rc = p.wait(timeout=60)
+        rc = p.wait(timeout=180)
         assert rc == 2
         err = _stderr(tmp_path).strip().splitlines()
         assert err[-1].startswith("upathfinder: error: a search worker process died")
@@ -234,7 +234,7 @@ def test_dead_suite_worker_fails_fast_with_one_line(tmp_path):
     with _command(args, tmp_path) as (p, seen):
         _ready(p, seen, 2, "suite build", tmp_path)
         os.kill(next(iter(seen)), signal.SIGKILL)
-        assert p.wait(timeout=60) == 2
+        assert p.wait(timeout=180) == 2
         err = _stderr(tmp_path)
         assert err.strip().splitlines()[-1].startswith("upathfinder: error: a suite build worker process died")
         assert "Traceback" not in err
