@@ -101,6 +101,7 @@ class LearnedPlanner(Planner):
     weights: str = "upath"
     device: str = "cpu"
     fast: bool = False
+    backend: str = "auto"
     _model: object = field(default=None, init=False, repr=False)
 
     def __post_init__(self):
@@ -115,17 +116,11 @@ class LearnedPlanner(Planner):
         return self._model
 
     def predict(self, grids: np.ndarray, goals: np.ndarray, batch_size: int = 32) -> np.ndarray:
-        """cf maps (N, H, W). Maps whose sides are not multiples of 2**stages are padded at the bottom/right
-        with obstacles (the outside of a map is a wall) and the prediction is cropped back."""
+        """cf maps (N, H, W) of any map size (``predict_cf`` pads with obstacles and crops back)."""
         from upathfinder.nn.infer import predict_cf
 
-        m = 2 ** self.model.config.stages
-        h, w = grids.shape[1:]
-        ph, pw = -h % m, -w % m
-        if ph or pw:
-            grids = np.pad(grids, ((0, 0), (0, ph), (0, pw)), constant_values=True)
-        cf = predict_cf(self.model, grids, goals, batch_size=batch_size, device=self.device, fast=self.fast)
-        return cf[:, :h, :w]
+        return predict_cf(self.model, grids, goals, batch_size=batch_size, device=self.device, fast=self.fast,
+                          backend=self.backend)
 
     def heuristics(self, grids, goals, diagonal, batch_size=32):
         grids3 = grids if grids.ndim == 3 else grids[None]
@@ -133,7 +128,7 @@ class LearnedPlanner(Planner):
         return octile_batch(grids3.shape[1:], goals) / np.maximum(cf.astype(np.float64), CF_FLOOR)
 
 
-def get_planner(name: str, *, device: str = "cpu", fast: bool = False) -> Planner:
+def get_planner(name: str, *, device: str = "cpu", fast: bool = False, backend: str = "auto") -> Planner:
     """Build a planner from its command-line name.
 
     Args:
@@ -141,6 +136,7 @@ def get_planner(name: str, *, device: str = "cpu", fast: bool = False) -> Planne
             ``oracle``.
         device: device for learned planners.
         fast: bf16 inference for learned planners.
+        backend: inference backend for learned planners (``auto``, ``torch``, ``torch-bf16``, ``onnxruntime``).
 
     Example:
         >>> get_planner("wastar:2").weight
@@ -163,9 +159,9 @@ def get_planner(name: str, *, device: str = "cpu", fast: bool = False) -> Planne
     if kind == "oracle" and not arg:
         return OraclePlanner(name)
     if kind == "transpath" and not arg:
-        return LearnedPlanner(name, weights="transpath", device=device, fast=fast)
+        return LearnedPlanner(name, weights="transpath", device=device, fast=fast, backend=backend)
     if kind == "upath":
-        return LearnedPlanner(name, weights=arg or "upath", device=device, fast=fast)
+        return LearnedPlanner(name, weights=arg or "upath", device=device, fast=fast, backend=backend)
     raise InputError(f"unknown planner {name!r} (expected {PLANNER_HELP})")
 
 

@@ -6,7 +6,11 @@ import argparse
 
 from upathfinder.core.grid import Diagonal
 
-__all__ = ["cell", "add_diagonal"]
+__all__ = ["cell", "add_diagonal", "add_backend", "BACKEND_CHOICES"]
+
+# Same names as upathfinder.nn.backends.BACKENDS (a test checks): spelled out here because importing nn loads
+# torch, and `upathfinder --help` must stay instant.
+BACKEND_CHOICES = ("auto", "torch", "torch-bf16", "onnxruntime")
 
 
 def cell(text: str) -> tuple[int, int]:
@@ -21,3 +25,9 @@ def add_diagonal(p: argparse.ArgumentParser, default: str = "squeeze") -> None:
     p.add_argument("--diagonal", choices=[d.value for d in Diagonal], default=default,
                    help=f"diagonal move rule (default {default}): squeeze = target free; cut = one side free; "
                         "nocut = both sides free (Moving AI)")
+
+
+def add_backend(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=BACKEND_CHOICES, default="auto",
+                   help="network inference backend (default auto: the fastest one measured accurate on this CPU "
+                        "kind; torch = fp32 eager; torch-bf16 = bf16 autocast; onnxruntime = the exported graph)")

@@ -12,6 +12,8 @@ import argparse
 import time
 from pathlib import Path
 
+from upathfinder.cli.common import add_backend
+
 __all__ = ["register", "run"]
 
 
@@ -25,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="batch sizes of the runtime figure (default 1,10,100; the report uses 1,...,500)")
     p.add_argument("--device", default="cpu", help="network device (default cpu)")
     p.add_argument("--workers", type=int, default=None, help="search processes (default: all cores)")
+    add_backend(p)
     p.set_defaults(func=run)
 
 
@@ -43,13 +46,14 @@ def run(args: argparse.Namespace) -> int:
                         workers=args.workers or 1)
     suite_path = save_suite(suite, out / f"upf64-first{args.per_topology}.npz")
     print(f"[demo] suite: {len(suite)} tasks ({args.per_topology} per topology, seed {args.seed}) -> {suite_path}")
-    _plan_picture(out)
-    report = run_report(suite_path, out, batch_sizes=args.batch_sizes, device=args.device, workers=args.workers)
+    _plan_picture(out, args.backend)
+    report = run_report(suite_path, out, batch_sizes=args.batch_sizes, device=args.device, workers=args.workers,
+                        backend=args.backend)
     print(f"[demo] report: {report} ({time.perf_counter() - t0:.0f} s in all)")
     return 0
 
 
-def _plan_picture(out: Path) -> None:
+def _plan_picture(out: Path, backend: str = "auto") -> None:
     """One `upathfinder plan`-style picture: A* vs UPath on a 64x64 Baldur's Gate map from the bundled data."""
     import numpy as np
 
@@ -63,7 +67,7 @@ def _plan_picture(out: Path) -> None:
     while task is None:
         task = sample_task(generate("baldurs_gate", 64, rng), rng)
     for name in ("astar", "upath"):
-        res = get_planner(name).plan(task.grid, task.start, task.goal)
+        res = get_planner(name, backend=backend).plan(task.grid, task.start, task.goal)
         save_search_png(out / f"plan_{name}.png", task.grid, res, task.start, task.goal,
                         title=f"{name}: cost {res.cost:.2f}, {res.expansions} expansions")
     print(f"[demo] plan pictures: {out / 'plan_astar.png'}, {out / 'plan_upath.png'}")

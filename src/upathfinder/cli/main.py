@@ -12,7 +12,7 @@ __all__ = ["main", "build_parser"]
 
 # Module names under upathfinder.cli; each adds its parser(s) and sets ``func``. Imports here must stay cheap
 # (no torch, no matplotlib) so that ``upathfinder --help`` is instant.
-COMMANDS = ["plan", "scen", "suite", "maps", "train", "eval", "report", "demo"]
+COMMANDS = ["plan", "scen", "suite", "maps", "train", "eval", "report", "demo", "export"]
 
 
 def build_parser() -> argparse.ArgumentParser:

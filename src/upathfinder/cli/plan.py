@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from upathfinder.cli.common import add_diagonal, cell
+from upathfinder.cli.common import add_backend, add_diagonal, cell
 
 __all__ = ["register", "run"]
 
@@ -23,6 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object to stdout")
     p.add_argument("--png", help="write a picture: expanded cells (magenta), path (green), start and goal")
     p.add_argument("--device", default="cpu", help="device for learned planners (cpu | cuda)")
+    add_backend(p)
     p.set_defaults(func=run)
 
 
@@ -31,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from upathfinder.planners import get_planner
 
     grid = read_map(args.map)
-    planner = get_planner(args.planner, device=args.device)
+    planner = get_planner(args.planner, device=args.device, backend=args.backend)
     result = planner.plan(grid, args.start, args.goal, diagonal=args.diagonal)
     if args.png:
         from upathfinder.viz import save_search_png

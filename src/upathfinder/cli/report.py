@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import argparse
 
+from upathfinder.cli.common import add_backend
+
 __all__ = ["register", "run"]
 
 
@@ -31,6 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="tasks timed per batch size (default: the largest batch size)")
     p.add_argument("--workers", type=int, default=None, help="search processes (default: all cores)")
     p.add_argument("--device", default="cpu", help="device of the main evaluation: cpu | cuda (default cpu)")
+    add_backend(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -40,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
 
     path = run_report(args.suite, args.out, planners=args.planners, per_topology=args.per_topology,
                       batch_sizes=args.batch_sizes, device=args.device, workers=args.workers,
-                      batch_size=args.batch_size, timing_tasks=args.timing_tasks, progress=not args.no_progress)
+                      batch_size=args.batch_size, timing_tasks=args.timing_tasks, progress=not args.no_progress,
+                      backend=args.backend)
     print(f"wrote {path}")
     return 0

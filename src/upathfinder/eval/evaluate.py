@@ -92,13 +92,14 @@ def _check_int(value: object, name: str, lo: int = 1) -> int:
 
 
 def _parse_planners(planners: Sequence[str | Planner] | str | Planner, device: str,
-                    fast: bool) -> list[Planner]:
+                    fast: bool, backend: str = "auto") -> list[Planner]:
     if isinstance(planners, str | Planner):
         planners = [planners]
     out: list[Planner] = []
     seen: set[str] = set()
     for p in planners:
-        planner = p if isinstance(p, Planner) else get_planner(str(p), device=device, fast=fast)
+        planner = p if isinstance(p, Planner) else get_planner(str(p), device=device, fast=fast,
+                                                                          backend=backend)
         if planner.name in seen:
             continue  # the same key twice would only run twice
         if planner.name == "astar" and not _is_baseline(planner):
@@ -191,7 +192,7 @@ class Evaluator:
 
 
 def prepare_planners(planners: Sequence[str | Planner] | str | Planner, *, device: str = "cpu",
-                     fast: bool = False) -> list[Planner]:
+                     fast: bool = False, backend: str = "auto") -> list[Planner]:
     """Parse planner names and load every learned planner's model now (so a missing file fails early).
 
     Raises:
@@ -204,12 +205,13 @@ def prepare_planners(planners: Sequence[str | Planner] | str | Planner, *, devic
     """
     if not isinstance(device, str) or not _DEVICE_RE.match(device):
         raise InputError(f"device must be cpu, cuda or cuda:N, got {device!r}")
-    out = _parse_planners(planners, device, fast)
+    out = _parse_planners(planners, device, fast, backend)
     learned = [p for p in out if isinstance(p, LearnedPlanner)]
     if learned:
+        from upathfinder.nn.backends import resolve_backend
         from upathfinder.nn.infer import resolve_device
 
-        resolve_device(device)
+        resolve_backend(backend, resolve_device(device))
         for p in learned:
             _ = p.model
     return out
@@ -217,7 +219,7 @@ def prepare_planners(planners: Sequence[str | Planner] | str | Planner, *, devic
 
 def evaluate(suite: Suite | str | os.PathLike, planners: Sequence[str | Planner] | str, *,
              batch_size: int = 32, workers: int | None = None, device: str = "cpu", progress: bool = True,
-             per_topology: int | None = None, fast: bool = False) -> EvalResult:
+             per_topology: int | None = None, fast: bool = False, backend: str = "auto") -> EvalResult:
     """Run planners over a suite and compare each with A* task by task.
 
     Args:
@@ -229,7 +231,8 @@ def evaluate(suite: Suite | str | os.PathLike, planners: Sequence[str | Planner]
         device: ``cpu`` or ``cuda[:N]`` for the network.
         progress: draw a progress bar per planner on stderr.
         per_topology: evaluate only the first N tasks of each topology.
-        fast: bf16 inference.
+        fast: bf16 inference (same as ``backend="torch-bf16"``).
+        backend: inference backend of the learned planners (see :mod:`upathfinder.nn.backends`).
 
     Returns:
         EvalResult with per-task arrays (``.runs``, ``.ratios(name)``), ``.to_json()``, ``.table()``.
@@ -251,7 +254,7 @@ def evaluate(suite: Suite | str | os.PathLike, planners: Sequence[str | Planner]
         workers = _check_int(workers, "workers (--workers)")
     if per_topology is not None:
         per_topology = _check_int(per_topology, "per-topology (--per-topology)")
-    plist = prepare_planners(planners, device=device, fast=fast)
+    plist = prepare_planners(planners, device=device, fast=fast, backend=backend)
     s, where = resolve_suite(suite, per_topology)
     with Evaluator(s, workers=workers, show_progress=progress) as ev:
         return run_planners(ev, plist, batch_size=batch_size, device=device, suite_path=where)

@@ -40,7 +40,7 @@ def run_report(suite: str | os.PathLike = "upf64", out_dir: str | os.PathLike = 
                planners: Sequence[str] | None = None, per_topology: int | None = None,
                batch_sizes: Sequence[int] | str = DEFAULT_BATCH_SIZES, device: str = "cpu", *,
                workers: int | None = None, batch_size: int = 32, timing_tasks: int | None = None,
-               progress: bool = True, echo: bool = True) -> Path:
+               progress: bool = True, echo: bool = True, backend: str = "auto") -> Path:
     """Evaluate the paper's planners on a suite and write ``report.md``, figures and ``eval.json``.
 
     Args:
@@ -56,6 +56,7 @@ def run_report(suite: str | os.PathLike = "upf64", out_dir: str | os.PathLike = 
         timing_tasks: tasks of the runtime measurement (default ``min(kept, max(batch_sizes))``).
         progress: progress bars on stderr.
         echo: print Table 1 to stdout.
+        backend: inference backend of the learned planners (see :mod:`upathfinder.nn.backends`).
 
     Returns:
         Path of ``report.md``.
@@ -86,7 +87,7 @@ def run_report(suite: str | os.PathLike = "upf64", out_dir: str | os.PathLike = 
         table = ["astar", *ups, *[_wname(w) for w in TABLE_WEIGHTS], "transpath", "oracle"]
         explicit = set()
     names = list(dict.fromkeys([*table, *[_wname(w) for w in FRONTIER_WEIGHTS]]))
-    plist = _prepare(names, explicit, device, notes)
+    plist = _prepare(names, explicit, device, notes, backend)
     evaluated = [p.name for p in plist]
     table = [n for n in table if n in evaluated]
     with Evaluator(s, workers=workers, show_progress=progress) as ev:

@@ -91,11 +91,12 @@ def _check_batch_sizes(batch_sizes: Sequence[int] | str) -> list[int]:
     return list(dict.fromkeys(out))
 
 
-def _prepare(names: list[str], explicit: set[str], device: str, notes: list[str]) -> list[Planner]:
+def _prepare(names: list[str], explicit: set[str], device: str, notes: list[str],
+             backend: str = "auto") -> list[Planner]:
     plist = []
     for name in names:
         try:
-            plist += prepare_planners([name], device=device)
+            plist += prepare_planners([name], device=device, backend=backend)
         except UPathError as e:
             if name in explicit:
                 raise
@@ -296,18 +297,20 @@ class _Doc:
                   + ("" if "cuda" in t["devices"] else " (no CUDA device present)") + "."
                   + (f" Batch sizes above {n} ({', '.join(map(str, big))}) run as one batch of {n}."
                      if big else ""),
+                  + (f" Machine: {t['machine']}." if t.get("machine") else ""),
                   "", "![runtime](runtime.png)", ""]
         lines += _runtime_text(t)
-        lines += ["", "| device | planner | batch | predict, s | search, s | total, s | tasks/s |",
-                  "|---|---|---|---|---|---|---|"]
+        lines += ["", "| device | planner | backend | batch | predict, s | search, s | total, s | tasks/s |",
+                  "|---|---|---|---|---|---|---|---|"]
         for dev, rows_by in t["devices"].items():
             for name, rows in rows_by.items():
+                bk = t.get("backends", {}).get(dev, {}).get(name, "torch")
                 for row in rows:
-                    lines.append(f"| {dev} | {planner_label(name)} | {row['batch_size']} | "
+                    lines.append(f"| {dev} | {planner_label(name)} | {bk} | {row['batch_size']} | "
                                  f"{row['predict_s']:.4f} | {row['search_s']:.4f} | {row['runtime_s']:.4f} | "
                                  f"{n / max(row['runtime_s'], 1e-12):.1f} |")
         for name, sec in t["flat"].items():
-            lines.append(f"| any | {planner_label(name)} | - | 0.0000 | {sec:.4f} | {sec:.4f} | "
+            lines.append(f"| any | {planner_label(name)} | - | - | 0.0000 | {sec:.4f} | {sec:.4f} | "
                          f"{n / max(sec, 1e-12):.1f} |")
         devices = {dev: {"learned": {planner_label(nm): [(r["predict_s"], r["search_s"]) for r in rows]
                                      for nm, rows in rows_by.items()},

@@ -117,11 +117,13 @@ def _timing(ev: Evaluator, result: EvalResult, plist: list[Planner], batch_sizes
     devices = ["cpu"] + (["cuda"] if _cuda_available() else [])
     learned = _one_per_architecture([p for p in plist if isinstance(p, LearnedPlanner)])
     per_device: dict[str, dict[str, list[dict]]] = {}
+    backends: dict[str, dict[str, str]] = {}
     for dev in devices:
         rows: dict[str, list[dict]] = {}
         for p in learned:
             same = p.device == dev or (dev == "cuda" and str(p.device).startswith("cuda"))
-            q = p if same else get_planner(p.name, device=dev, fast=p.fast)
+            q = p if same else get_planner(p.name, device=dev, fast=p.fast, backend=p.backend)
+            backends.setdefault(dev, {})[p.name] = _backend_label(q, dev)
             rows[p.name] = []
             for b in batch_sizes:
                 r = ev.run(q, idx, batch_size=b, desc=f"time {p.name} {dev} batch {b}")
@@ -129,7 +131,25 @@ def _timing(ev: Evaluator, result: EvalResult, plist: list[Planner], batch_sizes
                                      "runtime_s": r.runtime_s})
         per_device[dev] = rows
     return {"tasks": int(count), "devices": per_device, "flat": flat, "batch_sizes": list(batch_sizes),
-            "main_device": device}
+            "main_device": device, "backends": backends, "machine": _machine_label()}
+
+
+def _backend_label(planner: LearnedPlanner, device: str) -> str:
+    from upathfinder.nn.backends import describe_backend
+
+    return describe_backend("torch-bf16" if planner.fast else planner.backend, device)
+
+
+def _machine_label() -> str:
+    """CPU model, usable cores and torch threads: what the prediction times depend on."""
+    import torch
+
+    from upathfinder.eval.results import machine_info
+    from upathfinder.nn.backends import cpu_kind
+
+    m = machine_info()
+    return (f"{m['cpu']} ({cpu_kind()} CPU kind), {m['usable_cores']} usable core(s), "
+            f"{torch.get_num_threads()} torch thread(s)")
 
 
 def _runtime_text(timing: dict) -> list[str]:

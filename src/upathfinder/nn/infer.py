@@ -1,4 +1,4 @@
-"""Batched cf inference: ``predict_cf(model, grids, goals) -> float32 (N, H, W)``.
+"""Batched cf inference: ``predict_cf(model, grids, goals, backend=...) -> float32 (N, H, W)``, any map size.
 
 Example:
     >>> import numpy as np
@@ -18,8 +18,8 @@ import torch
 from upathfinder.dataset import make_input
 from upathfinder.errors import InputError
 
-__all__ = ["predict_cf", "make_input", "resolve_device", "autocast_context", "cpu_has_native_bf16",
-           "CF_FLOOR"]
+__all__ = ["predict_cf", "make_input", "pad_to_multiple", "resolve_device", "autocast_context",
+           "cpu_has_native_bf16", "CF_FLOOR"]
 
 CF_FLOOR = 1e-9
 
@@ -81,32 +81,58 @@ def autocast_context(device: torch.device, enabled: bool):
     return torch.autocast(device.type, dtype=torch.bfloat16)
 
 
+def pad_to_multiple(grids: np.ndarray, multiple: int) -> tuple[np.ndarray, tuple[int, int]]:
+    """Pad bool ``(N, H, W)`` grids with obstacles at the bottom/right up to sides divisible by ``multiple``.
+
+    The outside of a map is a wall, so padding with obstacles adds no way around anything; the caller crops the
+    prediction back to the returned ``(H, W)``. The one place where predict_cf (and so every learned planner)
+    fits a map to the network.
+
+    Example:
+        >>> g, hw = pad_to_multiple(np.zeros((1, 50, 70), bool), 8)
+        >>> g.shape, hw, bool(g[0, 50:].all() and g[0, :, 70:].all() and not g[0, :50, :70].any())
+        ((1, 56, 72), (50, 70), True)
+    """
+    h, w = grids.shape[-2:]
+    ph, pw = -h % multiple, -w % multiple
+    if ph or pw:
+        grids = np.pad(grids, ((0, 0), (0, ph), (0, pw)), constant_values=True)
+    return grids, (h, w)
+
+
 def predict_cf(model, grids: np.ndarray, goals: np.ndarray, batch_size: int = 32,
-               device: str | torch.device = "cpu", fast: bool = False) -> np.ndarray:
+               device: str | torch.device = "cpu", fast: bool = False, backend: str = "auto") -> np.ndarray:
     """Predict the correction factor of every task.
+
+    Maps of any size are accepted: sides that are not multiples of ``2 ** stages`` are padded with obstacles
+    at the bottom/right (:func:`pad_to_multiple`) and the prediction is cropped back.
 
     Args:
         model: a :class:`~upathfinder.nn.model.UPathNet`, or a weights name / path for
-        :func:`~upathfinder.nn.weights.load_model`.
-            The model is put in eval mode and moved to ``device`` (in place).
+            :func:`~upathfinder.nn.weights.load_model`. The model is put in eval mode and moved to ``device``
+            (in place).
         grids: bool ``(N, H, W)`` (True = obstacle), or a single ``(H, W)`` grid.
         goals: int ``(N, 2)`` (row, col), or a single ``(2,)`` goal with a single grid.
         batch_size: tasks per forward pass.
         device: ``"cpu"``, ``"cuda"``, ``"cuda:1"``, ``"auto"``.
-        fast: bf16 autocast (CPU and CUDA; fp16 on CUDA without bf16). Slightly less accurate.
+        fast: shorthand for ``backend="torch-bf16"`` (bf16 autocast; fp16 on CUDA without bf16).
+        backend: ``auto`` (the measured-fastest accurate backend on this CPU kind, see
+            :mod:`upathfinder.nn.backends`), ``torch`` (fp32 eager), ``torch-bf16``, ``onnxruntime``.
 
     Returns:
         float32 ``(N, H, W)`` (or ``(H, W)`` for a single task), clamped to ``>= 1e-9`` so ``h_oct / cf`` is
         finite.
 
     Raises:
-        InputError: bad shapes, goals out of bounds / on obstacles, sizes the network cannot take.
+        InputError: bad shapes, goals out of bounds / on obstacles, unknown backend, a map too small.
 
     Example:
         >>> import numpy as np
-        >>> predict_cf("transpath", np.zeros((64, 64), bool), np.array([5, 7])).shape
-        (64, 64)
+        >>> predict_cf("transpath", np.zeros((50, 70), bool), np.array([5, 7]), backend="torch").shape
+        (50, 70)
     """
+    from upathfinder.nn.backends import get_runner
+
     if isinstance(model, str | bytes) or hasattr(model, "__fspath__"):
         from upathfinder.nn.weights import load_model
 
@@ -120,17 +146,16 @@ def predict_cf(model, grids: np.ndarray, goals: np.ndarray, batch_size: int = 32
         if q.shape != (2,):
             raise InputError(f"a single (H, W) grid needs a single (2,) goal, got shape {q.shape}")
         g, q = g[None], q[None]
-    x_all = make_input(g, q)
-    dev = resolve_device(device)
-    model.eval()
-    model.to(dev, memory_format=torch.channels_last)
+    x_all = make_input(g, q)  # validates shapes and goals on the caller's map, before padding
+    g, (h, w) = pad_to_multiple(g, 2 ** model.config.stages)
+    if g.shape[1:] != (h, w):
+        x_all = make_input(g, q)
     # Validate the size once, with a clear message, before any work.
     model.check_input(torch.empty((1, *x_all.shape[1:]), device="meta"))
-    out = np.empty((x_all.shape[0], *x_all.shape[2:]), dtype=np.float32)
-    with torch.inference_mode(), autocast_context(dev, fast):
-        for s in range(0, x_all.shape[0], int(batch_size)):
-            xb = torch.from_numpy(x_all[s:s + int(batch_size)]).to(dev, non_blocking=True)
-            xb = xb.contiguous(memory_format=torch.channels_last)
-            y = model(xb)[:, 0].float().clamp_min_(CF_FLOOR)
-            out[s:s + y.shape[0]] = y.cpu().numpy()
+    run = get_runner(model, "torch-bf16" if fast else backend, device)
+    out = np.empty((x_all.shape[0], h, w), dtype=np.float32)
+    for s in range(0, x_all.shape[0], int(batch_size)):
+        y = run(x_all[s:s + int(batch_size)])
+        out[s:s + y.shape[0]] = y[:, :h, :w]
+    np.maximum(out, CF_FLOOR, out=out)
     return out[0] if single else out

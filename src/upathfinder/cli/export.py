@@ -1,0 +1,43 @@
+"""``upathfinder export``: the cf network as an ONNX graph (+ JSON sidecar) for C++ / C# / game engines.
+
+Input ``map`` (N, 2, H, W) float32 = [obstacles, goal one-hot]; output ``cf`` (N, 1, H, W) in [0, 1]; N, H and
+W are dynamic (H, W multiples of 2**stages). See docs/onnx.md for how to use it outside Python.
+
+Example:
+    upathfinder export --onnx upath.onnx --weights upath --size 64
+"""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("export", help="export the cf network as ONNX (dynamic batch and map size)",
+                       description=__doc__.split("\n\nExample")[0].replace("``", ""))
+    p.add_argument("--onnx", required=True, metavar="OUT.onnx", help="output file (a .json sidecar goes beside it)")
+    p.add_argument("--weights", default="upath",
+                   help="weights name or path (default upath, the shipped default model; or transpath, a stem)")
+    p.add_argument("--size", type=int, default=64,
+                   help="map side used to trace (default 64; the graph takes any multiple of 2**stages)")
+    p.add_argument("--check", action="store_true",
+                   help="after writing, run onnxruntime on random maps and compare with torch")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from upathfinder.nn.export import export_onnx, read_sidecar
+
+    path = export_onnx(args.weights, args.onnx, size=args.size)
+    side = read_sidecar(path)
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB) and {path.with_suffix('.json')}: "
+          f"weights {side['weights_name'] or side['weights']}, opset {side['opset']}, "
+          f"input map {side['input']['shape']}, output cf {side['output']['shape']}")
+    if args.check:
+        from upathfinder.nn.export import check_onnx
+
+        err = check_onnx(path, args.weights, size=args.size)
+        print(f"onnxruntime vs torch on random maps at {args.size}x{args.size}: max |diff| {err:.2e}")
+    return 0

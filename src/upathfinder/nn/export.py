@@ -1,0 +1,252 @@
+"""ONNX export of the cf network: ``map`` (N, 2, H, W) float32 -> ``cf`` (N, 1, H, W), dynamic N, H, W.
+
+The graph takes exactly :func:`~upathfinder.dataset.make_input`'s layout (plane 0: 1 = obstacle, plane 1: goal
+one-hot) and returns the network's raw cf in [0, 1]; consumers clamp it to ``>= 1e-9`` and search with
+``h = h_oct / max(cf, 1e-9)`` (``docs/onnx.md``). H and W are dynamic multiples of ``2 ** stages``: the
+positional grid is rebuilt inside the graph from the bottleneck size (``Range`` and a division), so one file
+serves 64x64, 128x128 and any other such size. A JSON sidecar beside the file records the weights name and
+sha256 and the tensor spec.
+
+onnx and onnxscript (the exporter's dependencies) are imported only here, on demand: ``pip install -e
+'.[onnx]'``.
+
+Example:
+    >>> import tempfile, os
+    >>> p = export_onnx("transpath", os.path.join(tempfile.mkdtemp(), "cf.onnx"))  # doctest: +SKIP
+    >>> p.name  # doctest: +SKIP
+    'cf.onnx'
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import logging
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from upathfinder.errors import InputError
+from upathfinder.io.atomic import atomic_write_bytes, atomic_write_text
+
+__all__ = ["export_onnx", "onnx_bytes", "graph_model", "read_sidecar", "check_onnx", "random_maps", "OPSET",
+           "SIDECAR_FORMAT"]
+
+OPSET = 18
+SIDECAR_FORMAT = "upathfinder-onnx"
+
+
+class _GraphPos(nn.Module):
+    """:class:`~upathfinder.nn.model.PosEmbeds` with the grid computed by tensor ops from the input's size.
+
+    ``build_pos_grid`` runs in numpy, which an exporter would bake in as a constant of one size; this computes
+    the same ``[i, j, 1 - i, 1 - j]`` grid (linspace(0, 1) as ``arange / max(n - 1, 1)``, in float64 then cast,
+    as numpy does) so the graph stays valid at every bottleneck size.
+    """
+
+    def __init__(self, linear: nn.Linear):
+        super().__init__()
+        self.linear = linear
+
+    @staticmethod
+    def _axis(n: torch.Tensor | int, ref: torch.Tensor) -> torch.Tensor:
+        t = torch.arange(n, device=ref.device, dtype=torch.float64)
+        return t / torch.clamp(t.max(), min=1.0)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h, w = x.shape[2], x.shape[3]
+        i = self._axis(h, x)[:, None].expand(h, w)
+        j = self._axis(w, x)[None, :].expand(h, w)
+        g = torch.stack([i, j], dim=-1).to(torch.float32)
+        g = torch.cat([g, 1.0 - g], dim=-1)[None]
+        return x + self.linear(g).permute(0, 3, 1, 2)
+
+
+def graph_model(model: nn.Module) -> nn.Module:
+    """A copy of ``model`` in eval mode whose positional embeddings compute their grid in the graph.
+
+    Example:
+        >>> from upathfinder.nn.model import ModelConfig, UPathNet
+        >>> net = UPathNet(ModelConfig(hidden=32, stages=1, attn_blocks=1)).eval()
+        >>> x = torch.rand(1, 2, 16, 24)
+        >>> bool(torch.allclose(graph_model(net)(x), net(x)))
+        True
+    """
+    g = copy.deepcopy(model).eval()
+    g.pos = _GraphPos(g.pos.linear)
+    g.decoder_pos = _GraphPos(g.decoder_pos.linear)
+    return g
+
+
+def _load(model):
+    if isinstance(model, str | bytes) or hasattr(model, "__fspath__"):
+        from upathfinder.nn.weights import load_model
+
+        return load_model(model)
+    return model
+
+
+def onnx_bytes(model, size: int = 64) -> bytes:
+    """The serialised ONNX graph of ``model`` (a UPathNet or a weights name), traced at ``size`` x ``size``.
+
+    Args:
+        model: a :class:`~upathfinder.nn.model.UPathNet` or a weights name / path.
+        size: side of the example map used to trace (a multiple of ``2 ** stages``); the graph accepts any
+            batch and any multiple-of-``2 ** stages`` height and width.
+
+    Returns:
+        The model proto as bytes (weights inline; the default net is ~4 MB).
+
+    Raises:
+        InputError: ``size`` not a positive multiple of ``2 ** stages``; onnx/onnxscript missing.
+
+    Example:
+        >>> len(onnx_bytes("transpath")) > 1_000_000  # doctest: +SKIP
+        True
+    """
+    model = _load(model)
+    m = 2 ** model.config.stages
+    if isinstance(size, bool) or int(size) != size or size < m or size % m:
+        raise InputError(f"export size {size!r} is not a positive multiple of 2**stages = {m}")
+    try:
+        import onnx  # noqa: F401
+        import onnxscript  # noqa: F401
+    except ImportError as e:
+        raise InputError(f"ONNX export needs the onnx extra (pip install -e '.[onnx]'): {e}") from None
+    from torch.export import Dim
+
+    net = graph_model(model).cpu()
+    x = torch.zeros(2, model.config.in_channels, int(size), int(size))
+    # Sides are declared as multiples of 2**stages, so the network's own size check holds symbolically.
+    hb, wb = Dim("h_blocks", min=1, max=4096), Dim("w_blocks", min=1, max=4096)
+    shapes = {"x": {0: Dim("batch", min=1, max=1 << 16), 2: m * hb, 3: m * wb}}
+    # The exporter logs one warning per missing optional package (torchvision) and warns about its internals.
+    log = logging.getLogger("torch.onnx")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        with warnings.catch_warnings(), torch.inference_mode(False):
+            warnings.simplefilter("ignore")
+            prog = torch.onnx.export(net, (x,), dynamo=True, dynamic_shapes=shapes, input_names=["map"],
+                                     output_names=["cf"], opset_version=OPSET, optimize=True, verbose=False)
+    finally:
+        log.setLevel(level)
+    proto = prog.model_proto
+    # Name the symbolic dimensions so a consumer sees what each one is.
+    for vi, dims in ((proto.graph.input[0], ("N", "H", "W")), (proto.graph.output[0], ("N", "H", "W"))):
+        d = vi.type.tensor_type.shape.dim
+        for k, name in zip((0, 2, 3), dims):
+            d[k].dim_param = name
+    return proto.SerializeToString()
+
+
+def export_onnx(model, out: str | os.PathLike, size: int = 64, weights_name: str | None = None) -> Path:
+    """Write the cf network as ``out`` (ONNX) and ``out`` with ``.json`` (sidecar), both atomically.
+
+    Args:
+        model: a :class:`~upathfinder.nn.model.UPathNet` or a weights name / path (then also the sidecar's
+            ``weights``).
+        out: output ``.onnx`` path (its folder must exist).
+        size: trace size (see :func:`onnx_bytes`).
+        weights_name: name recorded in the sidecar when ``model`` is a module.
+
+    Returns:
+        The ``.onnx`` path.
+
+    Example:
+        >>> import tempfile, os
+        >>> p = export_onnx("transpath", os.path.join(tempfile.mkdtemp(), "cf.onnx"))  # doctest: +SKIP
+        >>> read_sidecar(p)["input"]["name"]  # doctest: +SKIP
+        'map'
+    """
+    out = Path(out)
+    if out.suffix != ".onnx":
+        raise InputError(f"{out}: the output file must end in .onnx")
+    if not out.parent.is_dir():
+        raise InputError(f"{out}: folder {out.parent} does not exist")
+    name = weights_name or (str(model) if not isinstance(model, nn.Module) else None)
+    net = _load(model)
+    data = onnx_bytes(net, size)
+    meta = getattr(net, "meta", {}) or {}
+    m = 2 ** net.config.stages
+    side = {
+        "format": SIDECAR_FORMAT,
+        "format_version": 1,
+        "weights": name or meta.get("name"),
+        "weights_name": meta.get("name"),
+        "weights_sha256": meta.get("sha256"),
+        "architecture": net.config.to_dict(),
+        "opset": OPSET,
+        "onnx_sha256": hashlib.sha256(data).hexdigest(),
+        "input": {"name": "map", "dtype": "float32", "shape": ["N", net.config.in_channels, "H", "W"],
+                  "planes": ["obstacle (1 = blocked, 0 = free)", "goal one-hot (1 at the goal cell)"],
+                  "constraint": f"H and W are multiples of {m}; pad with obstacles at the bottom/right"},
+        "output": {"name": "cf", "dtype": "float32", "shape": ["N", 1, "H", "W"], "range": "[0, 1]",
+                   "heuristic": "h = h_oct / max(cf, 1e-9), h_oct = octile distance to the goal"},
+        "traced_size": int(size),
+    }
+    atomic_write_bytes(out, data)
+    atomic_write_text(out.with_suffix(".json"), json.dumps(side, indent=2) + "\n")
+    return out
+
+
+def read_sidecar(path: str | os.PathLike) -> dict:
+    """The JSON sidecar of an exported ``.onnx`` file.
+
+    Example:
+        >>> read_sidecar("missing.onnx")  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: missing.json: ONNX sidecar not found ...
+    """
+    js = Path(path).with_suffix(".json")
+    if not js.exists():
+        raise InputError(f"{js}: ONNX sidecar not found (export with `upathfinder export --onnx`)")
+    try:
+        side = json.loads(js.read_text())
+    except (OSError, ValueError) as e:
+        raise InputError(f"{js}: unreadable ONNX sidecar ({e})") from None
+    if not isinstance(side, dict) or side.get("format") != SIDECAR_FORMAT:
+        raise InputError(f"{js}: not an upathfinder ONNX sidecar (format != {SIDECAR_FORMAT!r})")
+    return side
+
+
+def random_maps(n: int, size: int, seed: int = 0, density: float = 0.3):
+    """``n`` random ``size`` x ``size`` maps with free goals, as network input ``(n, 2, size, size)`` float32.
+
+    Example:
+        >>> random_maps(3, 16).shape
+        (3, 2, 16, 16)
+    """
+    from upathfinder.dataset import make_input
+
+    rng = np.random.default_rng(seed)
+    grids = rng.random((n, size, size)) < density
+    goals = rng.integers(0, size, (n, 2))
+    grids[range(n), goals[:, 0], goals[:, 1]] = False
+    return make_input(grids, goals)
+
+
+def check_onnx(path: str | os.PathLike, model, size: int = 64, n: int = 3, seed: int = 0) -> float:
+    """Max absolute difference between onnxruntime on ``path`` and fp32 torch on ``n`` random maps.
+
+    Example:
+        >>> check_onnx("cf.onnx", "upath") < 1e-5  # doctest: +SKIP
+        True
+    """
+    import onnxruntime as ort
+
+    net = copy.deepcopy(_load(model)).cpu().eval()
+    x = random_maps(n, size, seed)
+    so = ort.SessionOptions()
+    so.log_severity_level = 3
+    sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+    y = sess.run(["cf"], {"map": x})[0]
+    with torch.inference_mode():
+        ref = net(torch.from_numpy(x)).numpy()
+    return float(np.abs(y - ref).max())
