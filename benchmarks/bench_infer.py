@@ -1,24 +1,28 @@
-"""Inference (and CPU training) throughput of the cf network; writes the "infer" section of ``docs/benchmarks.md``.
+"""Inference backends of the cf network side by side; writes the "infer-<cpu kind>" section of docs/benchmarks.md.
 
-Measures ``predict_cf`` milliseconds per sample on the bundled TransPath-size network (944,769 parameters; the
-UPath net costs the same plus the skip additions) at batch 1, 8, 32, 128 on 64x64 maps and one 128x128 row, fp32
-and bf16 (``fast=True``), with ``--threads`` torch threads (default 2). With ``--train-seconds S`` (> 0) it also
-times training steps (batch 64, Adam, masked L2) for about S seconds per setting: fp32 vs bf16, channels_last vs
-contiguous.
+Times ``predict_cf`` (the real API path: input planes, padding, clamp) in milliseconds per sample for every
+backend this CPU can run (``torch`` fp32 eager = today's behaviour, ``torch-bf16`` autocast on CPUs with native
+bf16, ``onnxruntime`` fp32), at batch 1, 8, 32, 128, 64x64 and 128x128 maps, 1 and 2 threads. Backends are
+interleaved round by round (each round times every backend once per setting) and the median over rounds is
+reported, so a load change on a shared machine hits all of them alike; the ratio column is fp32 torch / backend
+in the same rounds.
+
+Also measures the compute floor: FLOPs per sample (torch's flop counter: convolutions, matmuls, attention)
+over this CPU's measured peak (a 2048^3 matmul, fp32 and bf16, at each thread count), and, with
+``--accuracy-per-topology N`` (default 20; 0 skips), the planning metrics of each backend on the first N tasks
+of every UPF-64 topology against fp32 torch (the rule for ``auto``: within 0.5 points).
 
 Usage::
 
-    python benchmarks/bench_infer.py [--threads 2] [--train-seconds 30]
+    python benchmarks/bench_infer.py [--weights upath] [--rounds 3] [--threads 1,2] [--accuracy-per-topology 20]
 
-Numbers depend on what else runs on the machine: the load average is recorded next to each section.
+Numbers depend on what else runs on the machine: the load average is recorded next to the tables.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime as dt
-import os
-import platform
 import statistics
 import sys
 import time
@@ -28,19 +32,11 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import demote, write_section  # noqa: E402
+from _report import demote, machine, write_section  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _cpu_name() -> str:
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
+BATCHES = (1, 8, 32, 128)
+SIZES = (64, 128)
 
 
 def _load() -> str:
@@ -48,6 +44,14 @@ def _load() -> str:
         return open("/proc/loadavg").read().split()[0]
     except OSError:
         return "?"
+
+
+def _flags() -> str:
+    from upathfinder.nn.backends import _cpu_flags
+
+    want = ("avx2", "avx512f", "avx512_bf16", "avx512_vnni", "amx_bf16", "amx_int8", "amx_tile")
+    have = _cpu_flags()
+    return " ".join(f for f in want if f in have) or "none of " + ", ".join(want)
 
 
 def _tasks(n: int, size: int, seed: int = 0):
@@ -58,28 +62,71 @@ def _tasks(n: int, size: int, seed: int = 0):
     return grids, goals
 
 
-def time_predict(model, grids, goals, batch: int, fast: bool, min_s: float = 2.0, max_reps: int = 5) -> float:
+def flops_per_sample(model, size: int) -> float:
+    """FLOPs of one forward pass on one ``size`` x ``size`` map (torch's counter; 1 multiply-add = 2)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as fc, torch.inference_mode():
+        model(torch.zeros(1, model.config.in_channels, size, size))
+    return float(fc.get_total_flops())
+
+
+def peak_gflops(dtype: torch.dtype, n: int = 2048, reps: int = 5) -> float:
+    """Best of ``reps`` timed ``n``^3 matmuls (oneDNN / MKL): this CPU's practical peak at the current threads."""
+    a, b = torch.randn(n, n).to(dtype), torch.randn(n, n).to(dtype)
+    torch.mm(a, b)
+    best = float("inf")
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        torch.mm(a, b)
+        best = min(best, time.perf_counter() - t0)
+    return 2 * n ** 3 / best / 1e9
+
+
+def time_round(model, grids, goals, batch: int, backends: list[str]) -> dict[str, float]:
+    """One timed ``predict_cf`` call per backend (ms per sample), in a fresh random order per round."""
     from upathfinder.nn.infer import predict_cf
 
     g, q = grids[:batch], goals[:batch]
-    # Warm-up (allocator, oneDNN primitive cache); a single sample for slow settings keeps the run short.
-    w = batch if min_s >= 2.0 else 1
-    predict_cf(model, g[:w], q[:w], batch_size=w, fast=fast)
-    ts = []
-    t_end = time.perf_counter() + min_s
-    while len(ts) < max_reps and (time.perf_counter() < t_end or not ts):
+    out = {}
+    for b in np.random.default_rng().permutation(backends):
         t0 = time.perf_counter()
-        predict_cf(model, g, q, batch_size=batch, fast=fast)
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts) / batch * 1e3
+        predict_cf(model, g, q, batch_size=batch, backend=str(b))
+        out[str(b)] = (time.perf_counter() - t0) / batch * 1e3
+    return out
+
+
+def measure(model, backends: list[str], threads: list[int], rounds: int, sizes=SIZES, batches=BATCHES):
+    """Rows ``(threads, size, batch, {backend: median ms/sample})``, each setting's rounds interleaved."""
+    from upathfinder.nn.infer import predict_cf
+
+    data = {s: _tasks(max(batches), s, seed=s) for s in sizes}
+    rows = []
+    for t in threads:
+        torch.set_num_threads(t)
+        for s in sizes:
+            g, q = data[s]
+            for b in backends:  # warm-up: session / oneDNN primitives for this shape (untimed)
+                predict_cf(model, g[:1], q[:1], backend=b)
+            for batch in batches:
+                per = {b: [] for b in backends}
+                for _ in range(rounds):
+                    for b, ms in time_round(model, g, q, batch, backends).items():
+                        per[b].append(ms)
+                med = {b: statistics.median(v) for b, v in per.items()}
+                rows.append((t, s, batch, med))
+                print(f"threads {t} {s}x{s} batch {batch:3d}: "
+                      + "  ".join(f"{b} {m:7.2f}" for b, m in med.items()) + f"  (load {_load()})", flush=True)
+    return rows
 
 
 def time_train(seconds: float, bf16: bool, channels_last: bool, batch: int = 64) -> tuple[float, int]:
+    """Training samples per second (UPath net, Adam, masked L2) and steps timed, over about ``seconds``."""
     from upathfinder.dataset import LabelledDataset
     from upathfinder.nn.model import ModelConfig, UPathNet
     from upathfinder.nn.train import masked_l2
 
-    x, y, m = (torch.from_numpy(a) for a in LabelledDataset("beta-figures", 64, batch, 0).get_batch(range(batch)))
+    x, y, m = (torch.from_numpy(v) for v in LabelledDataset("beta-figures", 64, batch, 0).get_batch(range(batch)))
     net = UPathNet(ModelConfig(skips=True)).train()
     mf = torch.channels_last if channels_last else torch.contiguous_format
     net.to(memory_format=mf)
@@ -100,68 +147,119 @@ def time_train(seconds: float, bf16: bool, channels_last: bool, batch: int = 64)
     return batch / statistics.median(ts[1:] if len(ts) > 1 else ts), len(ts)
 
 
+def accuracy(weights: str, backends: list[str], per_topology: int) -> dict[str, dict]:
+    """Planning metrics (in % of A*) of ``upath:weights`` per backend on the first tasks of each topology."""
+    from upathfinder.eval.evaluate import evaluate
+
+    out = {}
+    for b in backends:
+        r = evaluate("upf64", [f"upath:{weights}"], per_topology=per_topology, backend=b, progress=False)
+        a = r.summary(f"upath:{weights}")["all"]
+        out[b] = {"n": a["n"], "optimal": 100 * a["optimal_found"], "cost": 100 * a["cost_ratio_mean"],
+                  "exp": 100 * a["exp_ratio_mean"]}
+        print(f"accuracy {b}: {out[b]}", flush=True)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--train-seconds", type=float, default=0.0)
-    ap.add_argument("--section", default="infer", help="section of docs/benchmarks.md to (re)write")
+    ap.add_argument("--weights", action="append", default=None,
+                    help="weights to time (repeat; default: upath, the shipped default)")
+    ap.add_argument("--threads", default="1,2", help="torch / onnxruntime thread counts (default 1,2)")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds per setting (default 3)")
+    ap.add_argument("--sizes", default="64,128", help="map sides (default 64,128)")
+    ap.add_argument("--batches", default="1,8,32,128", help="batch sizes (default 1,8,32,128)")
+    ap.add_argument("--accuracy-per-topology", type=int, default=20, metavar="N",
+                    help="UPF-64 tasks per topology for the planning-metric check (default 20; 0 skips)")
+    ap.add_argument("--train-seconds", type=float, default=0.0,
+                    help="also time CPU training steps for about this long per setting (default 0: skip)")
+    ap.add_argument("--section", default=None, help="section of docs/benchmarks.md (default infer-<cpu kind>)")
+    ap.add_argument("--no-write", action="store_true", help="print only")
     a = ap.parse_args(argv)
-    torch.set_num_threads(a.threads)
+    from upathfinder.nn.backends import cpu_kind, onnxruntime_available
     from upathfinder.nn.infer import cpu_has_native_bf16
+    from upathfinder.nn.model import ModelConfig
     from upathfinder.nn.weights import load_model
 
-    model = load_model("transpath")
-    native = bool(cpu_has_native_bf16())
-    g64, q64 = _tasks(128, 64)
-    g128, q128 = _tasks(32, 128)
-    rows = []
-    load0 = _load()
-    for size, grids, goals, batches in ((64, g64, q64, (1, 8, 32, 128)), (128, g128, q128, (32,))):
-        for b in batches:
-            fp32 = time_predict(model, grids, goals, b, fast=False)
-            bf16 = time_predict(model, grids, goals, b, fast=True, min_s=0.5, max_reps=2)
-            rows.append((size, b, fp32, bf16))
-            print(f"{size}x{size} batch {b:4d}: fp32 {fp32:8.2f} ms/sample   bf16 {bf16:8.2f} ms/sample", flush=True)
-    load1 = _load()
-    lines = [
-        "## Inference: `predict_cf` (CPU)",
-        "",
-        f"- date: {dt.date.today().isoformat()}; machine: {_cpu_name()}, {os.cpu_count()} logical CPUs, "
-        f"native bf16 = {cpu_has_native_bf16()}; torch {torch.__version__}, {a.threads} threads; "
-        f"1-minute load average {load0} -> {load1} during the run",
-        "- network: TransPath-size backbone (944,769 parameters), bundled `transpath` weights; channels_last, "
-        "`torch.inference_mode`; median of repeated calls after one warm-up",
-        "",
-        "| map | batch | fp32 ms/sample | bf16 (`fast=True`) ms/sample |",
-        "| --- | ---: | ---: | ---: |",
-        *[f"| {s}x{s} | {b} | {f:.2f} | {h:.2f} |" for s, b, f, h in rows],
-        "",
-        "Targets: <= 15 ms fp32 and <= 8 ms bf16 per 64x64 sample at batch 32.",
-    ]
+    threads = [int(t) for t in a.threads.split(",")]
+    sizes = tuple(int(s) for s in a.sizes.split(","))
+    batches = tuple(int(b) for b in a.batches.split(","))
+    backends = ["torch"] + (["torch-bf16"] if cpu_has_native_bf16() else []) \
+        + (["onnxruntime"] if onnxruntime_available() else [])
+    weights = a.weights or ["upath"]
+    paper = ModelConfig(skips=True).to_dict()  # the UPath paper network: TransPath's backbone + long skips
+    load0, t_start = _load(), time.perf_counter()
+    lines = [f"## Inference backends: `predict_cf` on {cpu_kind()} CPUs", "",
+             f"Command: `python benchmarks/bench_infer.py {' '.join(argv if argv is not None else sys.argv[1:])}`"
+             .replace(" `", "`"), "",
+             f"- date: {dt.date.today().isoformat()}; machine: {machine()}; CPU kind `{cpu_kind()}` (flags: "
+             f"{_flags()}); torch {torch.__version__}"
+             + (f", onnxruntime {__import__('onnxruntime').__version__}" if onnxruntime_available() else ""),
+             f"- {a.rounds} interleaved rounds per setting (random backend order each round), median; ms per "
+             "sample of one `predict_cf` call with batch = batch size; ratio = torch fp32 / backend in the "
+             "same rounds"]
+    peak = {}
+    for t in threads:
+        torch.set_num_threads(t)
+        peak[t] = {"fp32": peak_gflops(torch.float32)}
+        if cpu_has_native_bf16():
+            peak[t]["bf16"] = peak_gflops(torch.bfloat16)
+    for w in weights:
+        model = load_model(w)
+        cfg = {k: v for k, v in model.config.to_dict().items() if k not in ("dropout", "skip_gate")}
+        same = cfg == {k: v for k, v in paper.items() if k not in ("dropout", "skip_gate")}
+        name = (model.meta or {}).get("name", w)
+        print(f"== {name} ({'paper configuration' if same else 'not the paper configuration'})", flush=True)
+        rows = measure(model, backends, threads, a.rounds, sizes, batches)
+        fl = {s: flops_per_sample(model, s) for s in sizes}
+        lines += ["", f"### `{name}` ({sum(p.numel() for p in model.parameters()):,} parameters; "
+                  + ("the paper configuration: hidden 64, 3 stages, 4 attention blocks, long skips"
+                     if same else f"architecture {cfg}; the paper configuration differs") + ")", "",
+                  "| threads | map | batch | " + " | ".join(f"{b} ms" for b in backends) + " | "
+                  + " | ".join(f"x {b}" for b in backends[1:]) + " |",
+                  "| ---: | --- | ---: | " + " | ".join("---:" for _ in backends[1:] + backends) + " |"]
+        for t, s, batch, med in rows:
+            lines.append(f"| {t} | {s}x{s} | {batch} | " + " | ".join(f"{med[b]:.2f}" for b in backends) + " | "
+                         + " | ".join(f"{med['torch'] / med[b]:.2f}" for b in backends[1:]) + " |")
+        lines += ["", "Compute floor (FLOPs per sample over the measured matmul peak; the network cannot run "
+                  "faster than this even with perfect kernels):", "",
+                  "| threads | precision | peak GFLOP/s | map | GFLOP/sample | floor ms/sample |",
+                  "| ---: | --- | ---: | --- | ---: | ---: |"]
+        for t in threads:
+            for prec, gf in peak[t].items():
+                for s in sizes:
+                    lines.append(f"| {t} | {prec} | {gf:.0f} | {s}x{s} | {fl[s] / 1e9:.2f} | "
+                                 f"{fl[s] / (gf * 1e9) * 1e3:.2f} |")
+        if a.accuracy_per_topology > 0:
+            acc = accuracy(w, backends, a.accuracy_per_topology)
+            ref = acc["torch"]
+            lines += ["", f"Planning metrics on the first {a.accuracy_per_topology} tasks of every UPF-64 "
+                      f"topology ({ref['n']} tasks; % of A*; difference to fp32 torch in points):", "",
+                      "| backend | optimal found | cost ratio | expansions ratio | within 0.5 points |",
+                      "| --- | ---: | ---: | ---: | --- |"]
+            for b, m in acc.items():
+                d = {k: m[k] - ref[k] for k in ("optimal", "cost", "exp")}
+                ok = all(abs(v) <= 0.5 for v in d.values())
+                lines.append(f"| {b} | {m['optimal']:.2f} ({d['optimal']:+.2f}) | {m['cost']:.2f} "
+                             f"({d['cost']:+.2f}) | {m['exp']:.2f} ({d['exp']:+.2f}) | {'yes' if ok else 'no'} |")
     if a.train_seconds > 0:
-        tr = []
-        # bf16 without native support takes ~1.5 s per sample and step: time it at batch 16 to keep this short.
-        for bf16, cl, b in ((False, False, 64), (False, True, 64), (True, True, 16 if not native else 64)):
-            sps, n = time_train(a.train_seconds, bf16, cl, batch=b)
-            tr.append((bf16, cl, b, sps, n, _load()))
-            print(f"train batch {b} bf16={bf16} channels_last={cl}: {sps:.2f} samples/s ({n} steps)", flush=True)
-        lines += [
-            "",
-            "## Training throughput (CPU, UPath net, Adam, masked L2)",
-            "",
-            f"- {a.threads} threads; about {a.train_seconds:.0f} s per setting; median step time "
-            "(first step excluded)",
-            "",
-            "| precision | memory format | batch | samples/s | steps timed | load average |",
-            "| --- | --- | ---: | ---: | ---: | ---: |",
-            *[f"| {'bf16 autocast' if h else 'fp32'} | {'channels_last' if c else 'contiguous'} | {b} | {s:.2f} | "
-              f"{n} | {ld} |" for h, c, b, s, n, ld in tr],
-        ]
-    write_section(a.section, demote("\n".join(lines)))
-    print("wrote the infer section of docs/benchmarks.md")
+        torch.set_num_threads(max(threads))
+        lines += ["", "### Training throughput (CPU, UPath net, Adam, masked L2)", "",
+                  "| precision | memory format | batch | samples/s | steps timed | load average |",
+                  "| --- | --- | ---: | ---: | ---: | ---: |"]
+        for bf16, cl in ((False, False), (False, True), (True, True)):
+            sps, n = time_train(a.train_seconds, bf16, cl)
+            lines.append(f"| {'bf16 autocast' if bf16 else 'fp32'} | {'channels_last' if cl else 'contiguous'} | "
+                         f"64 | {sps:.2f} | {n} | {_load()} |")
+    lines += ["", f"1-minute load average {load0} -> {_load()} during the run "
+              f"({time.perf_counter() - t_start:.0f} s)."]
+    text = "\n".join(lines)
+    print(text)
+    if not a.no_write:
+        write_section(a.section or f"infer-{cpu_kind()}", demote(text))
+        print("wrote docs/benchmarks.md")
     return 0
 
 
 if __name__ == "__main__":
-    np.set_printoptions(precision=3)
     raise SystemExit(main())

@@ -1,3 +1,4 @@
+import os
 import sys
 from pathlib import Path
 
@@ -6,6 +7,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+# `auto` may mean onnxruntime on this CPU, whose first use per weights file is a ~15 s ONNX export: the suite
+# pins fp32 torch (exact reference numbers); test_backends.py / test_onnx.py test the other backends and auto.
+os.environ.setdefault("UPATHFINDER_BACKEND", "torch")
 
 
 @pytest.fixture(scope="session")

@@ -309,4 +309,7 @@ def test_report_writes_files_and_numbers_match_json(upf_small, tmp_path, capsys,
     assert "2 kept tasks" in text and "inference dominates" in text
     assert f"{len(s)} tasks" in text and "torch" in text
     assert "wastar:1.1" in j["planners"] and j["report"]["runtime_vs_batch"]["tasks"] == 2
+    # The runtime table names the inference backend and the machine.
+    assert "| device | planner | backend | batch |" in text and "Machine: " in text
+    assert j["report"]["runtime_vs_batch"]["backends"]["cpu"]["transpath"].startswith("torch")
     assert "TransPath" in capsys.readouterr().out  # Table 1 printed

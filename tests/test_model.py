@@ -126,8 +126,8 @@ def test_sizes(tp_model):
         tp_model(torch.zeros(1, 2, 60, 64))
     with pytest.raises(InputError, match="not \\(N, 2, H, W\\)"):
         tp_model(torch.zeros(1, 3, 64, 64))
-    with pytest.raises(InputError):
-        predict_cf(tp_model, np.zeros((1, 60, 60), bool), np.array([[0, 0]]))
+    # predict_cf pads sizes the network cannot take (obstacles at the bottom/right) and crops back.
+    assert predict_cf(tp_model, np.zeros((1, 60, 60), bool), np.array([[0, 0]]), backend="torch").shape == (1, 60, 60)
 
 
 def test_config_roundtrip():
@@ -148,13 +148,13 @@ def test_predict_cf_contract():
     grids = np.zeros((5, 16, 16), bool)
     grids[:, 4, :12] = True
     goals = np.array([[0, 0], [15, 15], [8, 3], [2, 14], [10, 10]])
-    cf = predict_cf(net, grids, goals, batch_size=2)
+    cf = predict_cf(net, grids, goals, batch_size=2, backend="torch")
     assert cf.shape == (5, 16, 16) and cf.dtype == np.float32
     assert cf.min() >= 1e-9 and cf.max() <= 1.0
     with torch.no_grad():
         ref = net.eval()(torch.from_numpy(make_input(grids, goals)))[:, 0].clamp_min(1e-9).numpy()
     np.testing.assert_allclose(cf, ref, atol=1e-6)
-    one = predict_cf(net, grids[2], goals[2])
+    one = predict_cf(net, grids[2], goals[2], backend="torch")
     np.testing.assert_allclose(one, cf[2], atol=1e-6)
     fast = predict_cf(net, grids, goals, fast=True)
     assert np.abs(fast - cf).max() < 0.05

@@ -4,7 +4,8 @@
 ``auto`` resolves to the backend measured fastest on this kind of CPU among those whose planning metrics stay
 within 0.5 points of fp32 torch on a fixed UPF-64 subset (``docs/benchmarks.md``, section "Inference
 backends"; ``benchmarks/bench_infer.py`` measures it). The CPU kind is read from ``/proc/cpuinfo`` at run time;
-a kind nobody measured gets ``torch``, today's fp32 behaviour. On CUDA ``auto`` is ``torch``.
+a kind nobody measured gets ``torch``, today's fp32 behaviour. On CUDA ``auto`` is ``torch``. The environment
+variable ``UPATHFINDER_BACKEND`` (a backend name) overrides what ``auto`` means, machine-wide.
 
 An onnxruntime session is built once per model and thread count (and rebuilt when the weights change), so a
 planner pays the ONNX export or session set-up once. The exported graph is cached on disk under
@@ -21,6 +22,8 @@ Example:
 from __future__ import annotations
 
 import hashlib
+import os
+import sys
 import weakref
 from collections.abc import Callable
 from pathlib import Path
@@ -37,9 +40,10 @@ BACKENDS = ("auto", "torch", "torch-bf16", "onnxruntime")
 
 # Fastest backend per CPU kind whose planning metrics held (within 0.5 points of fp32 torch on UPF-64, 20
 # tasks per topology): measured by benchmarks/bench_infer.py and `upathfinder eval`, see docs/benchmarks.md.
+# On AMX CPUs bf16 autocast is ~2.5x faster but moved "optimal found" by -1.5 points, so it is opt-in only.
 # Kinds without an entry were not measured and keep fp32 torch. AVX2-only CPUs: bf16 is emulated there
 # (6-12x slower than fp32, measured on the project's AMD EPYC), so bf16 never wins without native support.
-AUTO_BY_CPU = {"amx": "torch-bf16"}
+AUTO_BY_CPU = {"amx": "onnxruntime"}
 
 
 def _cpu_flags() -> set[str]:
@@ -110,6 +114,12 @@ def resolve_backend(backend: str = "auto", device: str | torch.device = "cpu") -
         raise InputError(f"unknown backend {backend!r} (expected {' | '.join(BACKENDS)})")
     cuda = torch.device(device).type == "cuda"
     if name == "auto":
+        pinned = os.environ.get("UPATHFINDER_BACKEND", "").strip().lower()
+        if pinned not in ("", "auto"):
+            if pinned not in BACKENDS:
+                raise InputError(f"UPATHFINDER_BACKEND={pinned!r} is not a backend (expected "
+                                 f"{' | '.join(BACKENDS)})")
+            return resolve_backend(pinned, device)
         if cuda:
             return "torch"
         name = AUTO_BY_CPU.get(cpu_kind(), "torch")
@@ -133,6 +143,8 @@ def describe_backend(backend: str = "auto", device: str | torch.device = "cpu") 
     """
     concrete = resolve_backend(backend, device)
     if str(backend).strip().lower() == "auto":
+        if os.environ.get("UPATHFINDER_BACKEND", "").strip().lower() not in ("", "auto"):
+            return f"{concrete} (auto, set by UPATHFINDER_BACKEND)"
         where = "cuda" if torch.device(device).type == "cuda" else f"{cpu_kind()} CPU"
         return f"{concrete} (auto on {where})"
     return concrete
@@ -186,6 +198,9 @@ def onnx_model_bytes(model) -> bytes:
     path = _onnx_cache_path(model)
     if path.exists():
         return path.read_bytes()
+    # Seconds of work the first time only: say so rather than look hung.
+    print(f"upathfinder: exporting the network to ONNX for onnxruntime (once; cached in {path.parent})",
+          file=sys.stderr, flush=True)
     data = onnx_bytes(model)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,88 @@
+"""ONNX export: onnxruntime reproduces torch on the shipped default model at several sizes and batches."""
+
+import json
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import pytest
+import torch
+
+from upathfinder.cli.main import main
+from upathfinder.errors import InputError
+from upathfinder.nn.export import export_onnx, graph_model, random_maps, read_sidecar
+from upathfinder.nn.model import ModelConfig, UPathNet, build_pos_grid
+from upathfinder.nn.weights import load_model, read_meta
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    out = tmp_path_factory.mktemp("onnx") / "upath.onnx"
+    # Traced at 64x64; every other size below is served by the same file (dynamic H, W).
+    assert main(["export", "--onnx", str(out), "--weights", "upath", "--size", "64"]) == 0
+    so = ort.SessionOptions()
+    so.log_severity_level = 3
+    return out, ort.InferenceSession(str(out), so, providers=["CPUExecutionProvider"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("size,batch", [(64, 1), (64, 7), (128, 1), (128, 7), (48, 2)])
+def test_onnxruntime_matches_torch(exported, size, batch):
+    _, sess = exported
+    model = load_model("upath")
+    x = random_maps(batch, size, seed=size + batch)
+    with torch.inference_mode():
+        ref = model(torch.from_numpy(x)).numpy()
+    y = sess.run(["cf"], {"map": x})[0]
+    assert y.shape == (batch, 1, size, size) and y.dtype == np.float32
+    assert np.abs(y - ref).max() < 1e-5
+    # Not a constant graph: different maps give different fields.
+    assert np.abs(y[0] - sess.run(["cf"], {"map": random_maps(1, size, seed=99)})[0][0]).max() > 1e-3
+
+
+@pytest.mark.slow
+def test_graph_interface_and_sidecar(exported):
+    path, _ = exported
+    m = onnx.load(str(path))
+    onnx.checker.check_model(m)
+    (inp,), (out,) = m.graph.input, m.graph.output
+    dims = lambda v: [d.dim_param or d.dim_value for d in v.type.tensor_type.shape.dim]  # noqa: E731
+    assert (inp.name, dims(inp)) == ("map", ["N", 2, "H", "W"])
+    assert (out.name, dims(out)) == ("cf", ["N", 1, "H", "W"])
+    assert inp.type.tensor_type.elem_type == onnx.TensorProto.FLOAT
+    side = read_sidecar(path)
+    meta = read_meta("upath")
+    assert side["weights_name"] == meta["name"] and side["weights_sha256"] == meta["sha256"]
+    assert side["architecture"] == meta["architecture"]
+    assert side["input"]["name"] == "map" and side["output"]["name"] == "cf"
+    import hashlib
+
+    assert side["onnx_sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_graph_positional_grid_equals_numpy_grid():
+    # The in-graph grid must be the numpy linspace grid at every bottleneck size, including 1 (no division).
+    torch.manual_seed(0)
+    net = UPathNet(ModelConfig(hidden=32, stages=2, attn_blocks=1, skips=True)).eval()
+    g = graph_model(net)
+    for h, w in ((1, 1), (1, 5), (8, 8), (16, 12), (13, 7)):
+        feats = torch.zeros(1, 32, h, w)
+        lin = net.pos.linear
+        want = lin(build_pos_grid(h, w)).permute(0, 3, 1, 2)
+        assert torch.allclose(g.pos(feats), want, atol=1e-7)
+    x = torch.from_numpy(random_maps(2, 24, seed=1))
+    assert torch.allclose(g(x), net(x), atol=1e-6)
+
+
+def test_export_rejects_bad_arguments(tmp_path, capsys):
+    with pytest.raises(InputError, match="multiple of 2\\*\\*stages = 8"):
+        export_onnx("transpath", tmp_path / "a.onnx", size=60)
+    with pytest.raises(InputError, match="must end in .onnx"):
+        export_onnx("transpath", tmp_path / "a.bin")
+    with pytest.raises(InputError, match="does not exist"):
+        export_onnx("transpath", tmp_path / "no" / "a.onnx")
+    assert main(["export", "--onnx", str(tmp_path / "a.onnx"), "--weights", "no-such-weights"]) == 2
+    assert "upathfinder: error:" in capsys.readouterr().err
+    (tmp_path / "b.json").write_text(json.dumps({"format": "other"}))
+    with pytest.raises(InputError, match="not an upathfinder ONNX sidecar"):
+        read_sidecar(tmp_path / "b.onnx")
