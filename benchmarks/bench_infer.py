@@ -71,8 +71,11 @@ def flops_per_sample(model, size: int) -> float:
     return float(fc.get_total_flops())
 
 
-def peak_gflops(dtype: torch.dtype, n: int = 2048, reps: int = 5) -> float:
-    """Best of ``reps`` timed ``n``^3 matmuls (oneDNN / MKL): this CPU's practical peak at the current threads."""
+def peak_gflops(dtype: torch.dtype, n: int = 1024, reps: int = 5) -> float:
+    """Best of ``reps`` timed ``n``^3 matmuls (oneDNN / MKL): this CPU's practical peak at the current threads.
+
+    A lower bound on a shared machine; the benchmark keeps the best over all its settings.
+    """
     a, b = torch.randn(n, n).to(dtype), torch.randn(n, n).to(dtype)
     torch.mm(a, b)
     best = float("inf")
@@ -97,27 +100,34 @@ def time_round(model, grids, goals, batch: int, backends: list[str]) -> dict[str
 
 
 def measure(model, backends: list[str], threads: list[int], rounds: int, sizes=SIZES, batches=BATCHES):
-    """Rows ``(threads, size, batch, {backend: median ms/sample})``, each setting's rounds interleaved."""
-    from upathfinder.nn.infer import predict_cf
+    """Yield ``(threads, size, batch, {backend: median ms/sample}, peak)`` per setting, rounds interleaved.
+
+    ``peak`` is ``{precision: GFLOP/s}`` measured right after the setting (same load), for the compute floor.
+    """
+    from upathfinder.nn.infer import cpu_has_native_bf16, predict_cf
 
     data = {s: _tasks(max(batches), s, seed=s) for s in sizes}
-    rows = []
-    for t in threads:
-        torch.set_num_threads(t)
-        for s in sizes:
-            g, q = data[s]
-            for b in backends:  # warm-up: session / oneDNN primitives for this shape (untimed)
-                predict_cf(model, g[:1], q[:1], backend=b)
-            for batch in batches:
+    # Threads innermost: on a shared machine the run may be cut short, and every finished size/batch pair then
+    # has both thread counts.
+    for s in sizes:
+        g, q = data[s]
+        for batch in batches:
+            for t in threads:
+                torch.set_num_threads(t)
+                if batch == batches[0]:
+                    for b in backends:  # warm-up: session / oneDNN primitives for this shape (untimed)
+                        predict_cf(model, g[:1], q[:1], backend=b)
                 per = {b: [] for b in backends}
                 for _ in range(rounds):
                     for b, ms in time_round(model, g, q, batch, backends).items():
                         per[b].append(ms)
                 med = {b: statistics.median(v) for b, v in per.items()}
-                rows.append((t, s, batch, med))
+                peak = {"fp32": peak_gflops(torch.float32)}
+                if cpu_has_native_bf16():
+                    peak["bf16"] = peak_gflops(torch.bfloat16)
                 print(f"threads {t} {s}x{s} batch {batch:3d}: "
                       + "  ".join(f"{b} {m:7.2f}" for b, m in med.items()) + f"  (load {_load()})", flush=True)
-    return rows
+                yield t, s, batch, med, peak
 
 
 def time_train(seconds: float, bf16: bool, channels_last: bool, batch: int = 64) -> tuple[float, int]:
@@ -190,58 +200,67 @@ def main(argv: list[str] | None = None) -> int:
     paper = ModelConfig(skips=True).to_dict()  # the UPath paper network: TransPath's backbone + long skips
     load0, t_start = _load(), time.perf_counter()
     lines = [f"## Inference backends: `predict_cf` on {cpu_kind()} CPUs", "",
-             f"Command: `python benchmarks/bench_infer.py {' '.join(argv if argv is not None else sys.argv[1:])}`"
-             .replace(" `", "`"), "",
+             "Command: `" + " ".join(["python benchmarks/bench_infer.py",
+                                      *(argv if argv is not None else sys.argv[1:])]) + "`", "",
              f"- date: {dt.date.today().isoformat()}; machine: {machine()}; CPU kind `{cpu_kind()}` (flags: "
              f"{_flags()}); torch {torch.__version__}"
              + (f", onnxruntime {__import__('onnxruntime').__version__}" if onnxruntime_available() else ""),
              f"- {a.rounds} interleaved rounds per setting (random backend order each round), median; ms per "
              "sample of one `predict_cf` call with batch = batch size; ratio = torch fp32 / backend in the "
              "same rounds"]
-    peak = {}
-    for t in threads:
-        torch.set_num_threads(t)
-        peak[t] = {"fp32": peak_gflops(torch.float32)}
-        if cpu_has_native_bf16():
-            peak[t]["bf16"] = peak_gflops(torch.bfloat16)
+    peak: dict[int, dict[str, float]] = {}
+    done: list[str] = []
+
+    def write(body: list[str], note: str) -> None:
+        text = "\n".join([*lines, *done, *body, "", note])
+        if not a.no_write:
+            write_section(a.section or f"infer-{cpu_kind()}", demote(text))
+
     for w in weights:
         model = load_model(w)
         cfg = {k: v for k, v in model.config.to_dict().items() if k not in ("dropout", "skip_gate")}
         same = cfg == {k: v for k, v in paper.items() if k not in ("dropout", "skip_gate")}
         name = (model.meta or {}).get("name", w)
         print(f"== {name} ({'paper configuration' if same else 'not the paper configuration'})", flush=True)
-        rows = measure(model, backends, threads, a.rounds, sizes, batches)
         fl = {s: flops_per_sample(model, s) for s in sizes}
-        lines += ["", f"### `{name}` ({sum(p.numel() for p in model.parameters()):,} parameters; "
-                  + ("the paper configuration: hidden 64, 3 stages, 4 attention blocks, long skips"
-                     if same else f"architecture {cfg}; the paper configuration differs") + ")", "",
-                  "| threads | map | batch | " + " | ".join(f"{b} ms" for b in backends) + " | "
-                  + " | ".join(f"x {b}" for b in backends[1:]) + " |",
-                  "| ---: | --- | ---: | " + " | ".join("---:" for _ in backends[1:] + backends) + " |"]
-        for t, s, batch, med in rows:
-            lines.append(f"| {t} | {s}x{s} | {batch} | " + " | ".join(f"{med[b]:.2f}" for b in backends) + " | "
-                         + " | ".join(f"{med['torch'] / med[b]:.2f}" for b in backends[1:]) + " |")
-        lines += ["", "Compute floor (FLOPs per sample over the measured matmul peak; the network cannot run "
-                  "faster than this even with perfect kernels):", "",
-                  "| threads | precision | peak GFLOP/s | map | GFLOP/sample | floor ms/sample |",
-                  "| ---: | --- | ---: | --- | ---: | ---: |"]
+        head = ["", f"### `{name}` ({sum(p.numel() for p in model.parameters()):,} parameters; "
+                + ("the paper configuration: hidden 64, 3 stages, 4 attention blocks, long skips"
+                   if same else f"architecture {cfg}; the paper configuration differs") + ")", "",
+                "| threads | map | batch | " + " | ".join(f"{b} ms" for b in backends) + " | "
+                + " | ".join(f"x {b}" for b in backends[1:]) + " |",
+                "| ---: | --- | ---: | " + " | ".join("---:" for _ in backends[1:] + backends) + " |"]
+        rows: list[str] = []
+        for t, s, batch, med, pk in measure(model, backends, threads, a.rounds, sizes, batches):
+            for prec, gf in pk.items():
+                peak.setdefault(t, {})[prec] = max(gf, peak.get(t, {}).get(prec, 0.0))
+            rows.append(f"| {t} | {s}x{s} | {batch} | " + " | ".join(f"{med[b]:.2f}" for b in backends) + " | "
+                        + " | ".join(f"{med['torch'] / med[b]:.2f}" for b in backends[1:]) + " |")
+            write(head + rows, f"Partial: {len(rows)} of {len(threads) * len(sizes) * len(batches)} settings "
+                  f"measured so far (load average now {_load()}).")
+        floor = ["", "Compute floor (FLOPs per sample over the best measured matmul peak at that thread "
+                 "count; the network cannot run faster than this even with perfect kernels):", "",
+                 "| threads | precision | peak GFLOP/s | map | GFLOP/sample | floor ms/sample |",
+                 "| ---: | --- | ---: | --- | ---: | ---: |"]
         for t in threads:
-            for prec, gf in peak[t].items():
+            for prec, gf in peak.get(t, {}).items():
                 for s in sizes:
-                    lines.append(f"| {t} | {prec} | {gf:.0f} | {s}x{s} | {fl[s] / 1e9:.2f} | "
+                    floor.append(f"| {t} | {prec} | {gf:.0f} | {s}x{s} | {fl[s] / 1e9:.2f} | "
                                  f"{fl[s] / (gf * 1e9) * 1e3:.2f} |")
+        done += head + rows + floor
+        write([], "Planning-metric check running.")
         if a.accuracy_per_topology > 0:
             acc = accuracy(w, backends, a.accuracy_per_topology)
             ref = acc["torch"]
-            lines += ["", f"Planning metrics on the first {a.accuracy_per_topology} tasks of every UPF-64 "
-                      f"topology ({ref['n']} tasks; % of A*; difference to fp32 torch in points):", "",
-                      "| backend | optimal found | cost ratio | expansions ratio | within 0.5 points |",
-                      "| --- | ---: | ---: | ---: | --- |"]
+            done += ["", f"Planning metrics on the first {a.accuracy_per_topology} tasks of every UPF-64 "
+                     f"topology ({ref['n']} tasks; % of A*; difference to fp32 torch in points):", "",
+                     "| backend | optimal found | cost ratio | expansions ratio | within 0.5 points |",
+                     "| --- | ---: | ---: | ---: | --- |"]
             for b, m in acc.items():
                 d = {k: m[k] - ref[k] for k in ("optimal", "cost", "exp")}
                 ok = all(abs(v) <= 0.5 for v in d.values())
-                lines.append(f"| {b} | {m['optimal']:.2f} ({d['optimal']:+.2f}) | {m['cost']:.2f} "
-                             f"({d['cost']:+.2f}) | {m['exp']:.2f} ({d['exp']:+.2f}) | {'yes' if ok else 'no'} |")
+                done.append(f"| {b} | {m['optimal']:.2f} ({d['optimal']:+.2f}) | {m['cost']:.2f} "
+                            f"({d['cost']:+.2f}) | {m['exp']:.2f} ({d['exp']:+.2f}) | {'yes' if ok else 'no'} |")
+    lines += done
     if a.train_seconds > 0:
         torch.set_num_threads(max(threads))
         lines += ["", "### Training throughput (CPU, UPath net, Adam, masked L2)", "",

@@ -282,6 +282,12 @@ def run_planners(ev: Evaluator, planners: Sequence[Planner], *, batch_size: int 
     base_run = runs["astar"]
     kept = keep_mask(s.starts, s.goals, base_run.cost, base_run.found)
     label = _device_label(device) if any(p.learned for p in planners) else "cpu (no network)"
+    learned = [p for p in planners if isinstance(p, LearnedPlanner)]
+    if learned:
+        from upathfinder.nn.backends import describe_backend
+
+        used = dict.fromkeys(describe_backend("torch-bf16" if p.fast else p.backend, p.device) for p in learned)
+        label += f", backend {' / '.join(used)}"
     date = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     where = suite_path or s.source or "<memory>"
     return EvalResult(s, where, names, runs, kept, batch_size, ev.workers, device, label, date)

@@ -122,7 +122,9 @@ def _timing(ev: Evaluator, result: EvalResult, plist: list[Planner], batch_sizes
         rows: dict[str, list[dict]] = {}
         for p in learned:
             same = p.device == dev or (dev == "cuda" and str(p.device).startswith("cuda"))
-            q = p if same else get_planner(p.name, device=dev, fast=p.fast, backend=p.backend)
+            # onnxruntime runs on the CPU only: its planner is timed on CUDA with torch instead.
+            bk = "torch" if dev != "cpu" and p.backend == "onnxruntime" else p.backend
+            q = p if same else get_planner(p.name, device=dev, fast=p.fast, backend=bk)
             backends.setdefault(dev, {})[p.name] = _backend_label(q, dev)
             rows[p.name] = []
             for b in batch_sizes:

@@ -34,13 +34,15 @@ import torch
 from upathfinder.errors import InputError
 
 __all__ = ["BACKENDS", "AUTO_BY_CPU", "cpu_kind", "resolve_backend", "get_runner", "onnxruntime_available",
-           "describe_backend"]
+           "describe_backend", "onnx_model_bytes"]
 
 BACKENDS = ("auto", "torch", "torch-bf16", "onnxruntime")
 
 # Fastest backend per CPU kind whose planning metrics held (within 0.5 points of fp32 torch on UPF-64, 20
 # tasks per topology): measured by benchmarks/bench_infer.py and `upathfinder eval`, see docs/benchmarks.md.
-# On AMX CPUs bf16 autocast is ~2.5x faster but moved "optimal found" by -1.5 points, so it is opt-in only.
+# On AMX CPUs torch-bf16 is the fastest, and within 0.5 points for the shipped default model, but not for
+# TransPath's weights (optimal found -1.0, expansions -3.3 points): `auto` must hold for any weights, so it is
+# onnxruntime (fp32, ~1e-6 from torch), and bf16 stays opt-in.
 # Kinds without an entry were not measured and keep fp32 torch. AVX2-only CPUs: bf16 is emulated there
 # (6-12x slower than fp32, measured on the project's AMD EPYC), so bf16 never wins without native support.
 AUTO_BY_CPU = {"amx": "onnxruntime"}
@@ -155,16 +157,52 @@ def describe_backend(backend: str = "auto", device: str | torch.device = "cpu") 
 Runner = Callable[[np.ndarray], np.ndarray]
 
 
+class _FP32Head(torch.nn.Module):
+    """Runs a wrapped layer in fp32 inside a bf16 autocast region."""
+
+    def __init__(self, layer: torch.nn.Module):
+        super().__init__()
+        self.layer = layer
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        with torch.autocast(x.device.type, enabled=False):
+            return self.layer(x.float())
+
+
+_BF16_VIEWS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _bf16_view(model):
+    """``model`` with its output convolution in fp32, sharing every parameter (no copy of the weights).
+
+    cf = (tanh(z) + 1) / 2 near 1 is where A*'s order is decided; a bf16 z (8 mantissa bits) quantises cf in
+    steps of ~0.004 there, so the last 64 -> 1 convolution (0.1% of the FLOPs) stays in fp32.
+    """
+    view = _BF16_VIEWS.get(model)
+    if view is None:
+        import copy
+
+        view = copy.copy(model)
+        view._modules = dict(model._modules)
+        dec = copy.copy(model.decoder)
+        dec._modules = dict(model.decoder._modules)
+        dec._modules["conv_out"] = _FP32Head(model.decoder.conv_out)
+        view._modules["decoder"] = dec
+        _BF16_VIEWS[model] = view
+    return view
+
+
 def _torch_runner(model, device: torch.device, bf16: bool) -> Runner:
     from upathfinder.nn.infer import autocast_context
 
     model.eval()
     model.to(device, memory_format=torch.channels_last)
+    net = _bf16_view(model) if bf16 else model
 
     def run(x: np.ndarray) -> np.ndarray:
         with torch.inference_mode(), autocast_context(device, bf16):
             xb = torch.from_numpy(x).to(device, non_blocking=True).contiguous(memory_format=torch.channels_last)
-            return model(xb)[:, 0].float().cpu().numpy()
+            return net(xb)[:, 0].float().cpu().numpy()
 
     return run
 
