@@ -296,7 +296,7 @@ class _Doc:
                   f"{', '.join(t['devices'])}"
                   + ("" if "cuda" in t["devices"] else " (no CUDA device present)") + "."
                   + (f" Batch sizes above {n} ({', '.join(map(str, big))}) run as one batch of {n}."
-                     if big else ""),
+                     if big else "")
                   + (f" Machine: {t['machine']}." if t.get("machine") else ""),
                   "", "![runtime](runtime.png)", ""]
         lines += _runtime_text(t)
