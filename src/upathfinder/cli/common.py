@@ -16,8 +16,12 @@ from pathlib import Path
 from upathfinder.core.grid import Diagonal
 from upathfinder.errors import InputError
 
-__all__ = ["cell", "add_diagonal", "output_file", "output_dir", "input_file", "input_dir", "suite_arg",
-           "at_least", "describe_os_error"]
+__all__ = ["cell", "add_diagonal", "add_backend", "BACKEND_CHOICES", "output_file", "output_dir",
+           "input_file", "input_dir", "suite_arg", "at_least", "describe_os_error"]
+
+# Same names as upathfinder.nn.backends.BACKENDS (a test checks): spelled out here because importing nn loads
+# torch, and `upathfinder --help` must stay instant.
+BACKEND_CHOICES = ("auto", "torch", "torch-bf16", "onnxruntime")
 
 
 def cell(text: str) -> tuple[int, int]:
@@ -204,3 +208,9 @@ def describe_os_error(e: OSError) -> str:
     if e.filename is not None:
         return f"{e.filename}: {reason}"
     return reason
+
+
+def add_backend(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=BACKEND_CHOICES, default="auto",
+                   help="network inference backend (default auto: the fastest one measured accurate on this CPU "
+                        "kind; torch = fp32 eager; torch-bf16 = bf16 autocast; onnxruntime = the exported graph)")
