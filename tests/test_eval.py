@@ -76,7 +76,7 @@ def test_zero_expansion_baseline_and_all_failed():
     assert cr.tolist() == [1.0] and er.tolist() == [0.0] and opt.tolist() == [True]
     a = aggregate(np.array([np.nan]), np.array([np.nan]), np.array([False]), np.array([False]))
     assert a == {"n": 1, "optimal_found": 0.0, "cost_ratio_mean": None, "cost_ratio_std": None,
-                 "exp_ratio_mean": None, "exp_ratio_std": None, "failures": 1}
+                 "cost_ratio_max": None, "exp_ratio_mean": None, "exp_ratio_std": None, "failures": 1}
 
 
 def test_keep_mask_rule():
@@ -171,11 +171,12 @@ def test_json_schema_exact_keys(wall_suite, tmp_path):
     assert list(j["planners"]) == ["astar", "wastar:2"]
     for entry in j["planners"].values():
         assert set(entry) == {"all", "per_topology"}
-        assert set(entry["all"]) == {"n", "optimal_found", "cost_ratio_mean", "cost_ratio_std", "exp_ratio_mean",
-                                     "exp_ratio_std", "failures", "runtime_s", "predict_s", "search_s"}
+        assert set(entry["all"]) == {"n", "optimal_found", "cost_ratio_mean", "cost_ratio_std", "cost_ratio_max",
+                                     "exp_ratio_mean", "exp_ratio_std", "failures", "runtime_s", "predict_s",
+                                     "search_s"}
         for t in entry["per_topology"].values():
-            assert set(t) == {"n", "optimal_found", "cost_ratio_mean", "cost_ratio_std", "exp_ratio_mean",
-                              "exp_ratio_std", "failures"}
+            assert set(t) == {"n", "optimal_found", "cost_ratio_mean", "cost_ratio_std", "cost_ratio_max",
+                              "exp_ratio_mean", "exp_ratio_std", "failures"}
     assert not list(tmp_path.glob(".*.tmp"))  # atomic write leaves no temp file
 
 

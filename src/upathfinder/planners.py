@@ -1,8 +1,10 @@
-"""Planners: one interface over the core A*. Every planner is A* with some heuristic and weight.
+"""Planners: one interface over the core searches (same tie rule, same counting, comparable expansions).
 
-``get_planner(name)`` understands ``astar``, ``wastar:W``, ``upath[:WEIGHTS]``, ``transpath``, ``oracle``;
-``HeuristicPlanner`` wraps any heuristic a user computes in Python. All of them search with the same core
-A* (same tie rule), so their expansions are directly comparable.
+``get_planner(name)`` understands ``astar``, ``wastar:W``, ``upath[:WEIGHTS]``, ``transpath``, ``oracle``
+(A* with some heuristic and weight) and ``bounded:B[:WEIGHTS]``, ``focal:B[:WEIGHTS]`` (a learned guide with a
+guaranteed cost <= B * optimum, see :mod:`upathfinder.core.focal`); ``HeuristicPlanner`` wraps any heuristic a
+user computes in Python. ``planner.prepare(grid, goal)`` computes the heuristic of one goal once (the network
+sees only the map and the goal), and ``plan_many(grid, goal, starts)`` reuses it for many starts.
 """
 
 from __future__ import annotations
@@ -14,23 +16,19 @@ import numpy as np
 
 from upathfinder.core.astar import BatchResult, astar, astar_batch, check_weight
 from upathfinder.core.dijkstra import CF_FLOOR, dijkstra_batch
-from upathfinder.core.grid import Diagonal, check_cell, check_grid
+from upathfinder.core.focal import bounded_astar, bounded_batch, check_bound, focal_batch, focal_search
+from upathfinder.core.grid import Diagonal, check_cell, check_grid, octile_batch
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
 
-__all__ = ["Planner", "AStarPlanner", "OraclePlanner", "LearnedPlanner", "HeuristicPlanner", "get_planner",
-           "PLANNER_HELP", "octile_batch"]
+__all__ = ["Planner", "AStarPlanner", "OraclePlanner", "LearnedPlanner", "HeuristicPlanner", "GuidedPlanner",
+           "BoundedPlanner", "FocalPlanner", "PreparedGoal", "get_planner", "PLANNER_HELP", "FOCAL_DEFAULT_KEY",
+           "octile_batch"]
 
-PLANNER_HELP = "astar | wastar:W | upath[:WEIGHTS] | transpath | oracle"
-
-
-def octile_batch(shape: tuple[int, int], goals: np.ndarray) -> np.ndarray:
-    """Octile maps (N, H, W) for N goals."""
-    h, w = shape
-    dr = np.abs(np.arange(h)[None, :, None] - goals[:, 0, None, None]).astype(np.float64)
-    dc = np.abs(np.arange(w)[None, None, :] - goals[:, 1, None, None]).astype(np.float64)
-    lo = np.minimum(dr, dc)
-    return np.sqrt(2.0) * lo + (np.maximum(dr, dc) - lo)
+PLANNER_HELP = ("astar | wastar:W | upath[:WEIGHTS] | transpath | oracle | bounded:B[:WEIGHTS] | "
+                "focal:B[:WEIGHTS] | focal-h:B[:WEIGHTS] | focal-gh:B[:WEIGHTS]")
+#: FOCAL order of ``focal:B``: the learned h alone (measured better than g + h, see docs/benchmarks.md).
+FOCAL_DEFAULT_KEY = "h"
 
 
 @dataclass
@@ -58,17 +56,69 @@ class Planner:
         """Solve N tasks; ``heuristics`` may be passed when already computed (so timing can split them)."""
         if heuristics is None:
             heuristics = self.heuristics(grids, goals, diagonal, batch_size)
+        return self.search_batch(grids, starts, goals, heuristics, diagonal)
+
+    def search_batch(self, grids: np.ndarray, starts: np.ndarray, goals: np.ndarray,
+                     heuristics: np.ndarray | None, diagonal: Diagonal | str) -> BatchResult:
+        """The search phase alone, on heuristics from :meth:`heuristics` (A* with this planner's weight)."""
         return astar_batch(grids, starts, goals, heuristics=heuristics, weight=self.weight, diagonal=diagonal)
+
+    def search(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int], heuristic: np.ndarray | None,
+               diagonal: Diagonal | str) -> SearchResult:
+        """One search with a heuristic map from :meth:`heuristics` (full result: path, closed set)."""
+        return astar(grid, start, goal, heuristic=heuristic, weight=self.weight, diagonal=diagonal)
+
+    def prepare(self, grid: np.ndarray, goal: Sequence[int],
+                diagonal: Diagonal | str = Diagonal.SQUEEZE) -> PreparedGoal:
+        """Compute the heuristic of one (map, goal) once, for any number of starts.
+
+        Example:
+            >>> g = np.zeros((8, 8), bool)
+            >>> pg = get_planner("astar").prepare(g, (7, 7))
+            >>> [pg.plan(s).expansions for s in [(0, 0), (7, 0)]]
+            [7, 7]
+        """
+        grid = check_grid(grid)
+        t = check_cell(grid, goal, "goal")
+        h = self.heuristics(grid[None], np.array([t], dtype=np.int64), diagonal, 1)
+        return PreparedGoal(self, grid, t, Diagonal.parse(diagonal), None if h is None else h[0])
 
     def plan(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
              diagonal: Diagonal | str = Diagonal.SQUEEZE) -> SearchResult:
         """Solve one task and return the full result (path, closed set)."""
         grid = check_grid(grid)
-        check_cell(grid, start, "start")
-        check_cell(grid, goal, "goal")
-        h = self.heuristics(grid[None], np.array([goal], dtype=np.int64), diagonal, 1)
-        return astar(grid, start, goal, heuristic=None if h is None else h[0], weight=self.weight,
-                     diagonal=diagonal)
+        check_cell(grid, start, "start")  # before the heuristic: a bad start must not cost a network call
+        return self.prepare(grid, goal, diagonal).plan(start)
+
+    def plan_many(self, grid: np.ndarray, goal: Sequence[int], starts: Sequence[Sequence[int]],
+                  diagonal: Diagonal | str = Diagonal.SQUEEZE) -> list[SearchResult]:
+        """Solve many starts to one goal with one heuristic computation (one network call).
+
+        Example:
+            >>> g = np.zeros((8, 8), bool)
+            >>> [r.cost for r in get_planner("astar").plan_many(g, (0, 7), [(0, 0), (0, 5)])]
+            [7.0, 2.0]
+        """
+        grid = check_grid(grid)
+        for j, s in enumerate(starts):
+            check_cell(grid, s, f"start {j}")
+        prepared = self.prepare(grid, goal, diagonal)
+        return [prepared.plan(s) for s in starts]
+
+
+@dataclass(frozen=True)
+class PreparedGoal:
+    """A planner's heuristic for one (map, goal), ready for many starts (see :meth:`Planner.prepare`)."""
+
+    planner: Planner
+    grid: np.ndarray = field(repr=False)
+    goal: tuple[int, int]
+    diagonal: Diagonal
+    heuristic: np.ndarray | None = field(repr=False)
+
+    def plan(self, start: Sequence[int]) -> SearchResult:
+        """Solve from ``start`` to the prepared goal (no heuristic computation)."""
+        return self.planner.search(self.grid, start, self.goal, self.heuristic, self.diagonal)
 
 
 @dataclass
@@ -133,39 +183,110 @@ class LearnedPlanner(Planner):
         return octile_batch(grids3.shape[1:], goals) / np.maximum(cf.astype(np.float64), CF_FLOOR)
 
 
+@dataclass
+class GuidedPlanner(Planner):
+    """A learned (or any) ``guide`` heuristic searched with a guaranteed cost <= ``bound`` * optimum.
+
+    The heuristic phase is the guide's (the network for a learned guide); the bound is applied in the
+    search phase, so one prediction serves every bound (see :func:`upathfinder.eval.bounds.run_shared`).
+    """
+
+    bound: float = 1.0
+    guide: Planner | None = None
+
+    def __post_init__(self):
+        if self.guide is None:
+            raise InputError(f"planner {self.name!r}: a guide planner is required")
+        self.bound = check_bound(self.bound)
+        self.learned = bool(self.guide.learned)
+
+    def heuristics(self, grids, goals, diagonal, batch_size=32):
+        g3 = grids if grids.ndim == 3 else grids[None]
+        h = self.guide.heuristics(g3, goals, diagonal, batch_size)
+        return octile_batch(g3.shape[1:], np.asarray(goals)) if h is None else h
+
+
+@dataclass
+class BoundedPlanner(GuidedPlanner):
+    """A* with h_B = min(max(h, h_oct), B * h_oct) and re-opening: cost <= B * optimum; B = 1 is A*."""
+
+    def search_batch(self, grids, starts, goals, heuristics, diagonal):
+        return bounded_batch(grids, starts, goals, heuristics, bound=self.bound, diagonal=diagonal)
+
+    def search(self, grid, start, goal, heuristic, diagonal):
+        return bounded_astar(grid, start, goal, heuristic, bound=self.bound, diagonal=diagonal)
+
+
+@dataclass
+class FocalPlanner(GuidedPlanner):
+    """Focal search: OPEN on g + h_oct, FOCAL (f <= B * f_min) ordered by ``key`` (``h`` or ``gh``)."""
+
+    key: str = FOCAL_DEFAULT_KEY
+
+    def search_batch(self, grids, starts, goals, heuristics, diagonal):
+        return focal_batch(grids, starts, goals, heuristics, bound=self.bound, key=self.key, diagonal=diagonal)
+
+    def search(self, grid, start, goal, heuristic, diagonal):
+        return focal_search(grid, start, goal, heuristic, bound=self.bound, key=self.key, diagonal=diagonal)
+
+
+_GUIDED = {"bounded": (BoundedPlanner, {}), "focal": (FocalPlanner, {}), "focal-h": (FocalPlanner, {"key": "h"}),
+           "focal-gh": (FocalPlanner, {"key": "gh"})}
+
+
+def _number(name: str, text: str, what: str, example: str) -> float:
+    """Parse the numeric argument of a planner name (one-line errors that name the planner)."""
+    if not text.strip():
+        raise InputError(f"planner {name!r}: give a {what}, e.g. {example}")
+    try:
+        x = float(text)
+    except ValueError:
+        raise InputError(f"planner {name!r}: {what} {text!r} is not a number") from None
+    if not np.isfinite(x) or x < 1:
+        raise InputError(f"planner {name!r}: {what} must be a finite number >= 1, got {text}")
+    return x
+
+
+def _learned(name: str, weights: str, device: str, fast: bool) -> LearnedPlanner:
+    return LearnedPlanner(name, weights=weights, device=device, fast=fast)
+
+
 def get_planner(name: str, *, device: str = "cpu", fast: bool = False) -> Planner:
-    """Build a planner from its command-line name.
+    """Build a planner from its command-line name (the one place planner names are parsed).
 
     Args:
         name: ``astar``, ``wastar:W``, ``upath`` (shipped default), ``upath:PATH_OR_NAME``, ``transpath``,
-            ``oracle``.
+            ``oracle``, ``bounded:B[:WEIGHTS]``, ``focal:B[:WEIGHTS]`` (FOCAL ordered by
+            :data:`FOCAL_DEFAULT_KEY`), ``focal-h:B[:WEIGHTS]`` / ``focal-gh:B[:WEIGHTS]`` (FOCAL ordered by
+            h / by g + h). B >= 1; WEIGHTS as for ``upath`` (default: the shipped default model).
         device: device for learned planners.
         fast: bf16 inference for learned planners.
 
+    Raises:
+        InputError: unknown name, missing or non-numeric W or B, W or B below 1.
+
     Example:
-        >>> get_planner("wastar:2").weight
-        2.0
+        >>> get_planner("wastar:2").weight, get_planner("focal:1.05").bound
+        (2.0, 1.05)
     """
     kind, _, arg = name.partition(":")
     kind = kind.strip().lower()
     if kind == "astar" and not arg:
         return AStarPlanner(name)
     if kind == "wastar":
-        if not arg:
-            raise InputError(f"planner {name!r}: give a weight, e.g. wastar:2")
-        try:
-            w = float(arg)
-        except ValueError:
-            raise InputError(f"planner {name!r}: weight {arg!r} is not a number") from None
-        if w < 1:
-            raise InputError(f"planner {name!r}: weight must be >= 1")
-        return AStarPlanner(name, check_weight(w))
+        return AStarPlanner(name, check_weight(_number(name, arg, "weight", "wastar:2")))
     if kind == "oracle" and not arg:
         return OraclePlanner(name)
     if kind == "transpath" and not arg:
-        return LearnedPlanner(name, weights="transpath", device=device, fast=fast)
+        return _learned(name, "transpath", device, fast)
     if kind == "upath":
-        return LearnedPlanner(name, weights=arg or "upath", device=device, fast=fast)
+        return _learned(name, arg or "upath", device, fast)
+    if kind in _GUIDED:
+        cls, extra = _GUIDED[kind]
+        text, _, weights = arg.partition(":")
+        bound = _number(name, text, "bound", f"{kind}:1.05")
+        guide = _learned(f"upath:{weights or 'upath'}", weights.strip() or "upath", device, fast)
+        return cls(name, bound=bound, guide=guide, **extra)
     raise InputError(f"unknown planner {name!r} (expected {PLANNER_HELP})")
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib
 
-__all__ = ["kernels"]
+__all__ = ["kernels", "focal_kernels"]
 
 
 class _LazyModule:
@@ -19,3 +19,4 @@ class _LazyModule:
 
 
 kernels = _LazyModule("upathfinder.core._kernels")
+focal_kernels = _LazyModule("upathfinder.core._focal_kernels")

@@ -14,7 +14,7 @@ from upathfinder.core.grid import Diagonal, check_cell, check_grid, diagonal_cod
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
 
-__all__ = ["astar", "astar_batch", "BatchResult", "check_heuristic", "check_weight"]
+__all__ = ["astar", "astar_batch", "BatchResult", "check_batch", "check_heuristic", "check_weight"]
 
 _local = threading.local()
 
@@ -146,29 +146,18 @@ def _check_cells(cells: object, n: int, name: str) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.int64)
 
 
-def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heuristics: np.ndarray | None = None,
-                weight: float = 1.0, diagonal: Diagonal | str = Diagonal.SQUEEZE,
-                reopen: bool = False) -> BatchResult:
-    """Solve N tasks in one compiled call (no per-task Python work).
-
-    Args:
-        grids: bool (N, H, W), or (H, W) shared by every task.
-        starts: int (N, 2) (row, col).
-        goals: int (N, 2) (row, col).
-        heuristics: None (octile) or float (N, H, W) / (H, W) per-cell values.
-        weight: WA* weight.
-        diagonal: diagonal rule.
-        reopen: reopen closed nodes.
+def check_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray,
+                heuristics: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """Validate the inputs of a batch search (see ``astar_batch``).
 
     Returns:
-        BatchResult, identical task by task to ``astar``.
+        (grids (M, H, W) with M in {1, N}, starts (N, 2) int64, goals (N, 2) int64, heuristics as float64
+        (K, H*W) with K in {1, N}, or None).
 
     Example:
-        >>> import numpy as np
-        >>> g = np.zeros((4, 4, 4), dtype=bool)
-        >>> r = astar_batch(g, np.zeros((4, 2), int), np.full((4, 2), 3))
-        >>> r.expansions.tolist()
-        [3, 3, 3, 3]
+        >>> g3, s, t, h = check_batch(np.zeros((4, 4), bool), np.zeros((2, 2), int), np.ones((2, 2), int), None)
+        >>> g3.shape, s.dtype.name, h is None
+        ((1, 4, 4), 'int64', True)
     """
     if not isinstance(grids, np.ndarray) or grids.dtype != np.bool_ or grids.ndim not in (2, 3):
         desc = f"{grids.dtype} {grids.shape}" if isinstance(grids, np.ndarray) else type(grids).__name__
@@ -194,16 +183,46 @@ def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heu
         if hit.any():
             j = int(np.argmax(hit))
             raise InputError(f"task {j}: {name} ({r[j]}, {c[j]}) is an obstacle")
-    w = check_weight(weight)
     if heuristics is None:
-        hmode, harr = 0, np.zeros((1, 1), dtype=np.float64)
-    else:
-        hs = heuristics if isinstance(heuristics, np.ndarray) else np.asarray(heuristics)
-        h3 = hs[None] if hs.ndim == 2 else hs
-        if h3.ndim != 3 or h3.shape[0] not in (1, n):
-            raise InputError(f"heuristics must have shape ({n}, {H}, {W}) or ({H}, {W}), got {hs.shape}")
-        hmode = 1
-        harr = check_heuristic(h3, (h3.shape[0], H, W), "heuristics").reshape(h3.shape[0], H * W)
+        return g3, starts, goals, None
+    hs = heuristics if isinstance(heuristics, np.ndarray) else np.asarray(heuristics)
+    h3 = hs[None] if hs.ndim == 2 else hs
+    if h3.ndim != 3 or h3.shape[0] not in (1, n):
+        raise InputError(f"heuristics must have shape ({n}, {H}, {W}) or ({H}, {W}), got {hs.shape}")
+    harr = check_heuristic(h3, (h3.shape[0], H, W), "heuristics")
+    return g3, starts, goals, harr.reshape(h3.shape[0], H * W)
+
+
+def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heuristics: np.ndarray | None = None,
+                weight: float = 1.0, diagonal: Diagonal | str = Diagonal.SQUEEZE,
+                reopen: bool = False) -> BatchResult:
+    """Solve N tasks in one compiled call (no per-task Python work).
+
+    Args:
+        grids: bool (N, H, W), or (H, W) shared by every task.
+        starts: int (N, 2) (row, col).
+        goals: int (N, 2) (row, col).
+        heuristics: None (octile) or float (N, H, W) / (H, W) per-cell values.
+        weight: WA* weight.
+        diagonal: diagonal rule.
+        reopen: reopen closed nodes.
+
+    Returns:
+        BatchResult, identical task by task to ``astar``.
+
+    Example:
+        >>> import numpy as np
+        >>> g = np.zeros((4, 4, 4), dtype=bool)
+        >>> r = astar_batch(g, np.zeros((4, 2), int), np.full((4, 2), 3))
+        >>> r.expansions.tolist()
+        [3, 3, 3, 3]
+    """
+    g3, starts, goals, harr = check_batch(grids, starts, goals, heuristics)
+    n, H, W = starts.shape[0], g3.shape[1], g3.shape[2]
+    w = check_weight(weight)
+    hmode = 0 if harr is None else 1
+    if harr is None:
+        harr = np.zeros((1, 1), dtype=np.float64)
     blocked = np.ascontiguousarray(g3).view(np.uint8).reshape(g3.shape[0], H * W)
     cost = np.empty(n, dtype=np.float64)
     exp = np.empty(n, dtype=np.int64)

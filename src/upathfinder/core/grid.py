@@ -10,7 +10,7 @@ import numpy as np
 
 from upathfinder.errors import InputError
 
-__all__ = ["Diagonal", "SQRT2", "octile", "check_grid", "check_cell", "diagonal_code"]
+__all__ = ["Diagonal", "SQRT2", "octile", "octile_batch", "check_grid", "check_cell", "diagonal_code"]
 
 SQRT2 = math.sqrt(2.0)
 
@@ -101,5 +101,20 @@ def octile(shape: tuple[int, int] | np.ndarray, goal: Sequence[int]) -> np.ndarr
     gr, gc = int(goal[0]), int(goal[1])
     dr = np.abs(np.arange(h, dtype=np.float64) - gr)[:, None]
     dc = np.abs(np.arange(w, dtype=np.float64) - gc)[None, :]
+    lo = np.minimum(dr, dc)
+    return SQRT2 * lo + (np.maximum(dr, dc) - lo)
+
+
+def octile_batch(shape: tuple[int, int], goals: np.ndarray) -> np.ndarray:
+    """Octile maps (N, H, W) for N goals (N, 2), the same values as :func:`octile` goal by goal.
+
+    Example:
+        >>> octile_batch((1, 3), np.array([[0, 0], [0, 2]])).tolist()
+        [[[0.0, 1.0, 2.0]], [[2.0, 1.0, 0.0]]]
+    """
+    h, w = shape
+    goals = np.asarray(goals)
+    dr = np.abs(np.arange(h)[None, :, None] - goals[:, 0, None, None]).astype(np.float64)
+    dc = np.abs(np.arange(w)[None, None, :] - goals[:, 1, None, None]).astype(np.float64)
     lo = np.minimum(dr, dc)
     return SQRT2 * lo + (np.maximum(dr, dc) - lo)

@@ -37,7 +37,7 @@ from upathfinder.eval.pool import SearchPool, default_workers
 from upathfinder.eval.results import RUNTIME_KEYS, EvalResult, PlannerRun, _device_label, machine_info
 from upathfinder.io.atomic import atomic_write_text
 from upathfinder.io.suite import Suite, load_suite
-from upathfinder.planners import AStarPlanner, LearnedPlanner, Planner, get_planner
+from upathfinder.planners import AStarPlanner, GuidedPlanner, LearnedPlanner, Planner, get_planner
 from upathfinder.progress import progress as _progress
 
 __all__ = ["PlannerRun", "EvalResult", "Evaluator", "evaluate", "run_planners", "prepare_planners",
@@ -145,6 +145,10 @@ class Evaluator:
     def run(self, planner: Planner, indices: np.ndarray | None = None, *, batch_size: int = 32,
             desc: str | None = None) -> PlannerRun:
         """Run one planner on tasks ``indices`` (default all), timing the heuristic and search phases."""
+        if isinstance(planner, GuidedPlanner):  # bounded/focal: their own search kernel, in this process
+            from upathfinder.eval.bounds import run_shared
+
+            return run_shared(self, [planner], indices, batch_size=batch_size)[planner.name]
         s = self.suite
         idx = np.arange(len(s), dtype=np.int64) if indices is None else np.asarray(indices, dtype=np.int64)
         m = idx.size
@@ -204,8 +208,13 @@ def prepare_planners(planners: Sequence[str | Planner] | str | Planner, *, devic
     """
     if not isinstance(device, str) or not _DEVICE_RE.match(device):
         raise InputError(f"device must be cpu, cuda or cuda:N, got {device!r}")
+    from upathfinder.eval.bounds import share_guides
+
     out = _parse_planners(planners, device, fast)
+    share_guides(out)
     learned = [p for p in out if isinstance(p, LearnedPlanner)]
+    learned += list({id(p.guide): p.guide for p in out
+                     if isinstance(p, GuidedPlanner) and isinstance(p.guide, LearnedPlanner)}.values())
     if learned:
         from upathfinder.nn.infer import resolve_device
 
@@ -222,8 +231,9 @@ def evaluate(suite: Suite | str | os.PathLike, planners: Sequence[str | Planner]
 
     Args:
         suite: a :class:`Suite`, ``"upf64"``/``"upf128"``, or a suite ``.npz`` path.
-        planners: names (``astar``, ``wastar:W``, ``upath[:WEIGHTS]``, ``transpath``, ``oracle``) or Planner
-            objects (keyed by ``.name``). ``astar`` runs as the baseline even when not listed.
+        planners: names (``astar``, ``wastar:W``, ``upath[:WEIGHTS]``, ``transpath``, ``oracle``,
+            ``bounded:B[:WEIGHTS]``, ``focal:B[:WEIGHTS]``) or Planner objects (keyed by ``.name``). ``astar``
+            runs as the baseline even when not listed.
         batch_size: network batch size (>= 1).
         workers: search processes (default: every usable core). Results do not depend on it.
         device: ``cpu`` or ``cuda[:N]`` for the network.
@@ -273,8 +283,13 @@ def run_planners(ev: Evaluator, planners: Sequence[Planner], *, batch_size: int 
     names = [p.name for p in planners]
     baseline = next((p for p in planners if p.name == "astar" and _is_baseline(p)), None)
     runs: dict[str, PlannerRun] = {"astar": ev.run(baseline or AStarPlanner("astar"), batch_size=batch_size)}
+    guided = [p for p in planners if isinstance(p, GuidedPlanner)]
+    if guided:  # one guide prediction for every bounded/focal planner that shares it
+        from upathfinder.eval.bounds import run_shared
+
+        runs.update(run_shared(ev, guided, batch_size=batch_size))
     for p in planners:
-        if p is not baseline:
+        if p is not baseline and p.name not in runs:
             runs[p.name] = ev.run(p, batch_size=batch_size)
     base_run = runs["astar"]
     kept = keep_mask(s.starts, s.goals, base_run.cost, base_run.found)

@@ -30,8 +30,8 @@ OPTIMAL_RTOL = 1e-6
 #: Relative slack of the 1.05 h_oct keep test (float summation order only, never a real difference).
 KEEP_SLACK = 1e-9
 #: The keys of one aggregate, in the order they are printed and written.
-METRIC_KEYS = ("n", "optimal_found", "cost_ratio_mean", "cost_ratio_std", "exp_ratio_mean", "exp_ratio_std",
-               "failures")
+METRIC_KEYS = ("n", "optimal_found", "cost_ratio_mean", "cost_ratio_std", "cost_ratio_max", "exp_ratio_mean",
+               "exp_ratio_std", "failures")
 
 
 def octile_start(starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
@@ -99,18 +99,21 @@ def aggregate(cost_ratio: np.ndarray, exp_ratio: np.ndarray, optimal: np.ndarray
 
     Returns:
         dict with :data:`METRIC_KEYS`: ``n`` (tasks), ``optimal_found`` (fraction of ``n``), the means and
-        population stds of the ratios over the found tasks, and ``failures`` (tasks without a path).
+        population stds of the ratios over the found tasks, ``cost_ratio_max`` (the worst found task's cost
+        ratio: what a bound must cover), and ``failures`` (tasks without a path).
 
     Example:
         >>> a = aggregate(np.array([1.0, 1.2, np.nan]), np.array([0.5, 0.3, np.nan]),
         ...               np.array([True, False, False]), np.array([True, True, False]))
-        >>> a["n"], round(a["optimal_found"], 4), round(a["cost_ratio_mean"], 4), a["failures"]
-        (3, 0.3333, 1.1, 1)
+        >>> a["n"], round(a["optimal_found"], 4), round(a["cost_ratio_mean"], 4), a["cost_ratio_max"], a["failures"]
+        (3, 0.3333, 1.1, 1.2, 1)
     """
     found = np.asarray(found, bool)
     n = int(found.size)
     cm, cs = _mean_std(np.asarray(cost_ratio, dtype=np.float64)[found])
     em, es = _mean_std(np.asarray(exp_ratio, dtype=np.float64)[found])
+    cr = np.asarray(cost_ratio, dtype=np.float64)[found]
     return {"n": n, "optimal_found": float(np.count_nonzero(optimal) / n) if n else None,
-            "cost_ratio_mean": cm, "cost_ratio_std": cs, "exp_ratio_mean": em, "exp_ratio_std": es,
+            "cost_ratio_mean": cm, "cost_ratio_std": cs, "cost_ratio_max": float(cr.max()) if cr.size else None,
+            "exp_ratio_mean": em, "exp_ratio_std": es,
             "failures": int(n - np.count_nonzero(found))}

@@ -14,7 +14,8 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from upathfinder.errors import InputError
+from upathfinder.errors import InputError, UPathError
+from upathfinder.eval.bounds import equal_bound
 from upathfinder.eval.evaluate import Evaluator, resolve_suite, run_planners
 from upathfinder.eval.labels import (
     ABLATION,
@@ -31,6 +32,7 @@ from upathfinder.eval.results import _text_table
 from upathfinder.eval.sections import _T1_HEAD, _check_batch_sizes, _Doc, _fig1, _prepare, _table1_rows
 from upathfinder.eval.timing import _shipped_upath, _timing
 from upathfinder.io.atomic import atomic_write_text
+from upathfinder.planners import LearnedPlanner
 
 __all__ = ["run_report", "planner_label", "crossover", "frontier_gap", "DEFAULT_BATCH_SIZES",
            "FRONTIER_WEIGHTS", "TABLE_WEIGHTS", "EXPECTED_UPATH", "ABLATION"]
@@ -40,7 +42,7 @@ def run_report(suite: str | os.PathLike = "upf64", out_dir: str | os.PathLike = 
                planners: Sequence[str] | None = None, per_topology: int | None = None,
                batch_sizes: Sequence[int] | str = DEFAULT_BATCH_SIZES, device: str = "cpu", *,
                workers: int | None = None, batch_size: int = 32, timing_tasks: int | None = None,
-               progress: bool = True, echo: bool = True) -> Path:
+               progress: bool = True, echo: bool = True, bound_guide: str | None = "upath") -> Path:
     """Evaluate the paper's planners on a suite and write ``report.md``, figures and ``eval.json``.
 
     Args:
@@ -56,6 +58,8 @@ def run_report(suite: str | os.PathLike = "upf64", out_dir: str | os.PathLike = 
         timing_tasks: tasks of the runtime measurement (default ``min(kept, max(batch_sizes))``).
         progress: progress bars on stderr.
         echo: print Table 1 to stdout.
+        bound_guide: weights of the equal-bound comparison's guide (default the shipped default model;
+            None leaves the section out).
 
     Returns:
         Path of ``report.md``.
@@ -89,13 +93,16 @@ def run_report(suite: str | os.PathLike = "upf64", out_dir: str | os.PathLike = 
     plist = _prepare(names, explicit, device, notes)
     evaluated = [p.name for p in plist]
     table = [n for n in table if n in evaluated]
+    guide, bounds_note = _bound_guide(bound_guide, device)
     with Evaluator(s, workers=workers, show_progress=progress) as ev:
         result = run_planners(ev, plist, batch_size=batch_size, device=device, suite_path=where)
         if not result.kept.any():
             raise InputError(f"{where}: no task passes the keep rule (A* cost >= 1.05 h_oct, start != goal)")
         timing = _timing(ev, result, plist, bs_list, timing_tasks, device)
+        bounds = None if guide is None else equal_bound(ev, result, guide, batch_size=batch_size)
     fig1, fig1_tasks = _fig1(result, plist, out)
     doc = _Doc(result, plist, table, timing, out, notes, missing)
+    doc.bounds, doc.bounds_note = bounds, bounds_note
     text = doc.render(fig1, fig1_tasks)
     data = result.to_json()
     data["report"] = doc.extra
@@ -106,3 +113,13 @@ def run_report(suite: str | os.PathLike = "upf64", out_dir: str | os.PathLike = 
     return path
 
 
+def _bound_guide(weights: str | None, device: str) -> tuple[LearnedPlanner | None, str | None]:
+    """The equal-bound section's guide, loaded now; a missing model leaves a note instead of the section."""
+    if weights is None:
+        return None, "Not run (left out with `bound_guide=None`)."
+    guide = LearnedPlanner(f"upath:{weights}", weights=weights, device=device)
+    try:
+        _ = guide.model
+    except UPathError as e:
+        return None, f"Not run: the guide `{weights}` could not be loaded ({e})."
+    return guide, None

@@ -119,8 +119,8 @@ class _Doc:
         return [n for n in names if isinstance(self.by_name.get(n), LearnedPlanner)]
 
     def render(self, fig1: str | None, fig1_tasks: list[str]) -> str:
-        parts = [self._setup(), self._table1(), self._frontier(), self._tradeoff(), self._runtime(),
-                 self._ablation(), self._transfer(), self._pictures(fig1, fig1_tasks)]
+        parts = [self._setup(), self._table1(), self._frontier(), self._tradeoff(), self._equal_bound(),
+                 self._runtime(), self._ablation(), self._transfer(), self._pictures(fig1, fig1_tasks)]
         return "\n\n".join(parts) + "\n"
 
     # -- sections
@@ -278,6 +278,13 @@ class _Doc:
             lines.append(f"| {planner_label(n)} | " + " | ".join(cells) + " |")
         self.extra["crossovers"] = cross
         return "\n".join(lines)
+
+    def _equal_bound(self) -> str:
+        from upathfinder.eval.bounds import section
+
+        data, note = getattr(self, "bounds", None), getattr(self, "bounds_note", None)
+        self.extra["equal_bound"] = data
+        return section(data, self.out, note)
 
     def _runtime(self) -> str:
         t = self.timing
