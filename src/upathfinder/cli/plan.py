@@ -1,37 +1,91 @@
-"""``upathfinder plan``: solve one task on a Moving AI map."""
+"""``upathfinder plan``: solve one task, or many starts to one goal, on a Moving AI map."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from upathfinder.cli.common import add_diagonal, cell
 
-__all__ = ["register", "run"]
+__all__ = ["register", "run", "read_starts"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("plan", help="plan one path on a .map file",
-                       description="Plan one path on a Moving AI .map file and print the result.")
+    from upathfinder.planners import PLANNER_HELP
+
+    p = sub.add_parser("plan", help="plan one path (or many starts to one goal) on a .map file",
+                       description="Plan a path on a Moving AI .map file and print the result. With --starts, "
+                                   "every start of the file is solved to the goal with one heuristic computation.")
     p.add_argument("map", help="Moving AI .map file")
-    p.add_argument("--start", type=cell, required=True, help="start cell ROW,COL")
+    starts = p.add_mutually_exclusive_group(required=True)
+    starts.add_argument("--start", type=cell, help="start cell ROW,COL")
+    starts.add_argument("--starts", metavar="FILE",
+                        help="text file of start cells, one ROW,COL per line ('#' comments, blank lines ignored)")
     p.add_argument("--goal", type=cell, required=True, help="goal cell ROW,COL")
-    p.add_argument("--planner", default="astar",
-                   help="astar | wastar:W | upath[:WEIGHTS] | transpath (default astar)")
+    p.add_argument("--planner", default="astar", help=f"{PLANNER_HELP} (default astar)")
     add_diagonal(p)
-    p.add_argument("--json", action="store_true", help="print one JSON object to stdout")
-    p.add_argument("--png", help="write a picture: expanded cells (magenta), path (green), start and goal")
+    p.add_argument("--json", action="store_true", help="print JSON to stdout (a list with --starts)")
+    p.add_argument("--png", help="write a picture (with --start): expanded cells (magenta), path (green)")
     p.add_argument("--device", default="cpu", help="device for learned planners (cpu | cuda)")
     p.set_defaults(func=run)
 
 
+def read_starts(path: str | os.PathLike) -> list[tuple[int, int]]:
+    """Start cells from a text file: ``ROW,COL`` (or ``ROW COL``) per line; ``#`` starts a comment.
+
+    Raises:
+        FormatError: unreadable file, a malformed line (named by file and line), or no start at all.
+
+    Example:
+        >>> import tempfile, pathlib
+        >>> p = pathlib.Path(tempfile.mkdtemp()) / "s.txt"; _ = p.write_text("# starts\\n1,2\\n\\n3 4\\n")
+        >>> read_starts(p)
+        [(1, 2), (3, 4)]
+    """
+    from upathfinder.errors import FormatError
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            lines = fh.read().splitlines()
+    except (OSError, UnicodeDecodeError) as e:
+        raise FormatError(f"{path}: cannot read starts file ({e.__class__.__name__})") from None
+    out = []
+    for i, raw in enumerate(lines, 1):
+        text = raw.split("#", 1)[0].strip()
+        if not text:
+            continue
+        parts = text.replace(",", " ").split()
+        if len(parts) != 2 or not all(p.lstrip("-").isdigit() for p in parts):
+            raise FormatError(f"{path}:{i}: expected ROW,COL (two integers), got {text!r}")
+        out.append((int(parts[0]), int(parts[1])))
+    if not out:
+        raise FormatError(f"{path}: no start cell in the file")
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
+    from upathfinder.errors import InputError
     from upathfinder.io.movingai import read_map
     from upathfinder.planners import get_planner
 
     grid = read_map(args.map)
     planner = get_planner(args.planner, device=args.device)
+    if args.starts is not None:
+        if args.png:
+            raise InputError("--png draws one search: use it with --start, not --starts")
+        starts = read_starts(args.starts)
+        results = planner.plan_many(grid, args.goal, starts, diagonal=args.diagonal)
+        if args.json:
+            json.dump([{"start": list(s), **r.to_json()} for s, r in zip(starts, results, strict=True)], sys.stdout)
+            sys.stdout.write("\n")
+            return 0
+        for s, r in zip(starts, results, strict=True):
+            print(f"{s[0]},{s[1]}: " + _line(r))
+        print(f"{args.planner}: {len(starts)} starts to {args.goal[0]},{args.goal[1]}, one heuristic computation, "
+              f"{sum(r.found for r in results)} found")
+        return 0
     result = planner.plan(grid, args.start, args.goal, diagonal=args.diagonal)
     if args.png:
         from upathfinder.viz import save_search_png
@@ -41,9 +95,13 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         json.dump(result.to_json(), sys.stdout)
         sys.stdout.write("\n")
-    elif result.found:
-        print(f"{args.planner}: found, cost {result.cost:.6f}, {len(result.path)} cells, "
-              f"{result.expansions} expansions, {result.generated} generated")
     else:
-        print(f"{args.planner}: no path ({result.expansions} expansions)")
+        print(f"{args.planner}: {_line(result)}")
     return 0
+
+
+def _line(result) -> str:
+    if result.found:
+        return (f"found, cost {result.cost:.6f}, {len(result.path)} cells, {result.expansions} expansions, "
+                f"{result.generated} generated")
+    return f"no path ({result.expansions} expansions)"
