@@ -187,7 +187,7 @@ def test_bad_arguments_are_one_line_errors(call, msg):
 
 @pytest.mark.parametrize("name, cls, bound, key, weights", [
     ("bounded:1.05", BoundedPlanner, 1.05, None, "upath"),
-    ("focal:2", FocalPlanner, 2.0, "h", "upath"),
+    ("focal:2", FocalPlanner, 2.0, "gh", "upath"),
     ("focal-gh:1.1:transpath", FocalPlanner, 1.1, "gh", "transpath"),
     ("focal-h:1:upath-beta-64", FocalPlanner, 1.0, "h", "upath-beta-64"),
 ])

@@ -27,8 +27,10 @@ __all__ = ["Planner", "AStarPlanner", "OraclePlanner", "LearnedPlanner", "Heuris
 
 PLANNER_HELP = ("astar | wastar:W | upath[:WEIGHTS] | transpath | oracle | bounded:B[:WEIGHTS] | "
                 "focal:B[:WEIGHTS] | focal-h:B[:WEIGHTS] | focal-gh:B[:WEIGHTS]")
-#: FOCAL order of ``focal:B``: the learned h alone (measured better than g + h, see docs/benchmarks.md).
-FOCAL_DEFAULT_KEY = "h"
+#: FOCAL order of ``focal:B``: g + the learned h. Measured on UPF-64 (docs/benchmarks.md, bench_bounds.py):
+#: fewer expansions than ordering by h alone at every bound, and more optimal paths (h alone is greedy inside
+#: the bound and drifts to its edge). ``focal-h:B`` keeps the other order.
+FOCAL_DEFAULT_KEY = "gh"
 
 
 @dataclass

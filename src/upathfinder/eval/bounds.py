@@ -24,7 +24,15 @@ import numpy as np
 from upathfinder.eval.evaluate import _BLOCK_BYTES, _BLOCK_TASKS, Evaluator
 from upathfinder.eval.labels import _wname
 from upathfinder.eval.results import EvalResult, PlannerRun, _pct
-from upathfinder.planners import AStarPlanner, BoundedPlanner, FocalPlanner, GuidedPlanner, LearnedPlanner, Planner
+from upathfinder.planners import (
+    FOCAL_DEFAULT_KEY,
+    AStarPlanner,
+    BoundedPlanner,
+    FocalPlanner,
+    GuidedPlanner,
+    LearnedPlanner,
+    Planner,
+)
 from upathfinder.progress import progress as _progress
 
 __all__ = ["BOUNDS", "run_shared", "share_guides", "equal_bound", "section"]
@@ -33,6 +41,7 @@ __all__ = ["BOUNDS", "run_shared", "share_guides", "equal_bound", "section"]
 BOUNDS = (1.01, 1.02, 1.05, 1.1, 1.2, 1.5, 2.0)
 #: Relative slack of the "max cost ratio <= B" check (float summation order only).
 _BOUND_SLACK = 1e-9
+_KEY_TEXT = {"h": "the guide's h", "gh": "g + the guide's h"}
 
 
 def _guide_key(guide: Planner) -> tuple:
@@ -220,7 +229,8 @@ def section(data: dict | None, out: Path, note: str | None = None) -> str:
     ok = all(r["within_bound"] for r in data["rows"])
     lines += [f"Three planners that all guarantee cost <= B x optimum, at the same B: WA* with w = B (octile), "
               f"`bounded:B` (A* with h_B = min(max(h, h_oct), B h_oct), re-opening) and `focal:B` (OPEN on "
-              f"g + h_oct, FOCAL = f <= B f_min ordered by the guide's h), guided by `{data['guide']}`. The "
+              f"g + h_oct, FOCAL = f <= B f_min ordered by {_KEY_TEXT[FOCAL_DEFAULT_KEY]}), guided by "
+              f"`{data['guide']}`. The "
               f"guide predicted once for all {2 * len(data['bounds'])} guided runs "
               f"({data['predict_s']:.1f} s); the whole section took {data['section_s']:.1f} s.", "",
               "![equal bound](equal_bound.png)", "",
