@@ -104,7 +104,10 @@ def run_shared(ev: Evaluator, planners: Sequence[GuidedPlanner], indices: np.nda
                         disable=None if ev.show_progress else True)
         try:
             if m and id(lead.guide) not in ev._warm:  # model load, device init: untimed, as in Evaluator.run
-                lead.heuristics(s.maps[idx[:1]], s.goals[idx[:1]], s.diagonal, batch_size)
+                one = idx[:1]
+                h1 = lead.heuristics(s.maps[one], s.goals[one], s.diagonal, batch_size)
+                for p in group:  # loads the kernels from numba's cache here (workers load their own)
+                    p.search_batch(s.maps[one], s.starts[one], s.goals[one], h1, s.diagonal)
                 ev._warm[id(lead.guide)] = lead.guide
             for a in range(0, m, block):
                 sel = idx[a:a + block]
@@ -202,14 +205,16 @@ def _figure(path: str | os.PathLike, data: dict) -> None:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for kind, style in (("WA*", "o-"), ("bounded", "s-"), ("focal", "^-")):
-        pts = [(r["bound"], 100 * r["exp_ratio"]) for r in data["rows"]
-               if r["planner"] == kind and r["exp_ratio"] is not None]
+        # x = B - 1 on a log axis: the bounds that matter most (1.01, 1.02, 1.05) would crowd a B axis
+        pts = [(r["bound"] - 1.0, 100 * r["exp_ratio"]) for r in data["rows"]
+               if r["planner"] == kind and r["exp_ratio"] is not None and r["bound"] > 1.0]
         if pts:
             ax.plot(*zip(*pts, strict=True), style, label=kind)
     ax.set_xscale("log")
-    ax.set_xticks(data["bounds"], [f"{b:g}" for b in data["bounds"]])
+    ticks = [b for b in data["bounds"] if b > 1.0]
+    ax.set_xticks([b - 1.0 for b in ticks], [f"{b:g}" for b in ticks])
     ax.minorticks_off()
-    ax.set_xlabel("guaranteed bound B (cost <= B x optimum)")
+    ax.set_xlabel("guaranteed bound B (cost <= B x optimum; axis: log of B - 1)")
     ax.set_ylabel("expansions ratio, % of A*")
     ax.grid(alpha=0.3)
     ax.legend()
