@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 import upathfinder
 from reference import path_cost, scipy_dijkstra
 from reference_focal import ref_focal
+from test_core import random_task as task
 from upathfinder.cli.main import main
 from upathfinder.core.focal import bounded_astar, bounded_batch, bounded_heuristic, focal_batch, focal_search
 from upathfinder.errors import InputError
@@ -23,19 +24,6 @@ from upathfinder.planners import BoundedPlanner, FocalPlanner, HeuristicPlanner,
 RULES = ["squeeze", "cut", "nocut"]
 BOUNDS = [1.0, 1.01, 1.1, 2.0]
 CF_MODES = ["random", "tiny", "ones"]
-
-
-def task(seed, size=None, density=None):
-    rng = np.random.default_rng(seed)
-    h = size or int(rng.integers(2, 20))
-    w = size or int(rng.integers(2, 20))
-    grid = rng.random((h, w)) < (rng.uniform(0.0, 0.45) if density is None else density)
-    free = np.argwhere(~grid)
-    if len(free) < 2:
-        grid[0, 0] = grid[-1, -1] = False
-        free = np.argwhere(~grid)
-    i, j = rng.choice(len(free), 2, replace=False)
-    return grid, tuple(int(x) for x in free[i]), tuple(int(x) for x in free[j])
 
 
 def adversarial_cf(shape, mode, seed):

@@ -1,8 +1,9 @@
 """``upathfinder report``: evaluate the paper's planners on a suite and write report.md, PNG figures and eval.json.
 
 Table 1 (A*, every shipped UPath model, WA* w = 2, 5, 10, TransPath, oracle) with the per-topology breakdown,
-the WA* frontier, the J(lambda) trade-off with crossovers, runtime against batch size (CPU, and CUDA when
-present), the ablation, the 128x128 transfer and Fig. 1-like pictures.
+the WA* frontier, the J(lambda) trade-off with crossovers, the equal-bound comparison (WA* w = B, bounded:B,
+focal:B), runtime against batch size (CPU, and CUDA when present), the ablation, the 128x128 transfer and
+Fig. 1-like pictures.
 
 Example:
     upathfinder report --suite upf64 --out reports/upf64/ --per-topology 100 --batch-sizes 1,10,100
@@ -31,6 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="tasks timed per batch size (default: the largest batch size)")
     p.add_argument("--workers", type=int, default=None, help="search processes (default: all cores)")
     p.add_argument("--device", default="cpu", help="device of the main evaluation: cpu | cuda (default cpu)")
+    p.add_argument("--bound-guide", default="upath", metavar="WEIGHTS",
+                   help="guide of the equal-bound section (default upath, the shipped default; 'none' skips it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -40,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
 
     path = run_report(args.suite, args.out, planners=args.planners, per_topology=args.per_topology,
                       batch_sizes=args.batch_sizes, device=args.device, workers=args.workers,
-                      batch_size=args.batch_size, timing_tasks=args.timing_tasks, progress=not args.no_progress)
+                      batch_size=args.batch_size, timing_tasks=args.timing_tasks, progress=not args.no_progress,
+                      bound_guide=None if args.bound_guide.lower() == "none" else args.bound_guide)
     print(f"wrote {path}")
     return 0

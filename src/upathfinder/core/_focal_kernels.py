@@ -20,33 +20,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from upathfinder.core._kernels import _DC, _DR, SQRT2, _less, _move_ok, _octile, _pop, _q, _sift_up
+from upathfinder.core._kernels import _DC, _DR, SQRT2, _less, _move_ok, _octile, _pop, _q, _sift_down, _sift_up
 
 _IN_R = 1
 _IN_F = 2
-
-
-@njit(cache=True, inline="always")
-def _sift_down(k1, k2, node, pos, n, k, a, b, v):
-    """Place (a, b, v) at position k of a heap of size n and move it down to where it belongs."""
-    while True:
-        c = 2 * k + 1
-        if c >= n:
-            break
-        if c + 1 < n and _less(k1[c + 1], k2[c + 1], k1[c], k2[c]):
-            c += 1
-        if _less(k1[c], k2[c], a, b):
-            k1[k] = k1[c]
-            k2[k] = k2[c]
-            node[k] = node[c]
-            pos[node[k]] = k
-            k = c
-        else:
-            break
-    k1[k] = a
-    k2[k] = b
-    node[k] = v
-    pos[v] = k
 
 
 @njit(cache=True, inline="always")

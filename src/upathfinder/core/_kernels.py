@@ -48,33 +48,35 @@ def _sift_up(k1, k2, node, pos, j, a, b, v):
 
 
 @njit(cache=True, inline="always")
+def _sift_down(k1, k2, node, pos, n, k, a, b, v):
+    """Place (a, b, v) at position k of a heap of size n and move it down to where it belongs."""
+    while True:
+        c = 2 * k + 1
+        if c >= n:
+            break
+        if c + 1 < n and _less(k1[c + 1], k2[c + 1], k1[c], k2[c]):
+            c += 1
+        if _less(k1[c], k2[c], a, b):
+            k1[k] = k1[c]
+            k2[k] = k2[c]
+            node[k] = node[c]
+            pos[node[k]] = k
+            k = c
+        else:
+            break
+    k1[k] = a
+    k2[k] = b
+    node[k] = v
+    pos[v] = k
+
+
+@njit(cache=True, inline="always")
 def _pop(k1, k2, node, pos, n):
     """Remove the root of a heap of size n (> 0); return its node."""
     u = node[0]
     n -= 1
     if n > 0:
-        a = k1[n]
-        b = k2[n]
-        v = node[n]
-        k = 0
-        while True:
-            c = 2 * k + 1
-            if c >= n:
-                break
-            if c + 1 < n and _less(k1[c + 1], k2[c + 1], k1[c], k2[c]):
-                c += 1
-            if _less(k1[c], k2[c], a, b):
-                k1[k] = k1[c]
-                k2[k] = k2[c]
-                node[k] = node[c]
-                pos[node[k]] = k
-                k = c
-            else:
-                break
-        k1[k] = a
-        k2[k] = b
-        node[k] = v
-        pos[v] = k
+        _sift_down(k1, k2, node, pos, n, 0, k1[n], k2[n], node[n])
     return u
 
 

@@ -19,14 +19,14 @@ __all__ = ["astar", "astar_batch", "BatchResult", "check_batch", "check_heuristi
 _local = threading.local()
 
 
-def _workspace(cells: int):
-    # One set of buffers per thread and grid size: stamping makes reuse free, allocation is not.
+def _workspace(cells: int, factory=None):
+    # One set of buffers per thread, grid size and kernel (factory): stamping makes reuse free, allocation is not.
     cache = getattr(_local, "ws", None)
     if cache is None:
         cache = _local.ws = {}
-    ws = cache.get(cells)
+    ws = cache.get((cells, factory))
     if ws is None:
-        ws = cache[cells] = [K.new_workspace(cells), 0]
+        ws = cache[(cells, factory)] = [(factory or K.new_workspace)(cells), 0]
     ws[1] += 1
     return ws[0], ws[1]
 

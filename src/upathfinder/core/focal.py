@@ -23,13 +23,20 @@ goal is popped (start counted, goal not, re-expansions counted); generated = pus
 from __future__ import annotations
 
 import math
-import threading
 from collections.abc import Sequence
 
 import numpy as np
 
 from upathfinder.core._lazy import focal_kernels as FK
-from upathfinder.core.astar import BatchResult, _key_bits, astar, astar_batch, check_batch, check_heuristic
+from upathfinder.core.astar import (
+    BatchResult,
+    _key_bits,
+    _workspace,
+    astar,
+    astar_batch,
+    check_batch,
+    check_heuristic,
+)
 from upathfinder.core.grid import Diagonal, check_cell, check_grid, diagonal_code, octile_batch
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
@@ -39,8 +46,6 @@ __all__ = ["FOCAL_KEYS", "check_bound", "bounded_heuristic", "bounded_astar", "b
 
 #: FOCAL orderings: ``h`` = the guide's value, ``gh`` = g + the guide's value.
 FOCAL_KEYS = ("h", "gh")
-
-_local = threading.local()
 
 
 def check_bound(bound: object) -> float:
@@ -129,17 +134,6 @@ def bounded_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, heur
     return astar_batch(g3, st, go, heuristics=hb, diagonal=diagonal, reopen=b > 1.0)
 
 
-def _workspace(cells: int):
-    cache = getattr(_local, "ws", None)
-    if cache is None:
-        cache = _local.ws = {}
-    ws = cache.get(cells)
-    if ws is None:
-        ws = cache[cells] = [FK.new_focal_workspace(cells), 0]
-    ws[1] += 1
-    return ws[0], ws[1]
-
-
 def focal_search(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], heuristic: np.ndarray, *,
                  bound: float, key: str = "h", diagonal: Diagonal | str = Diagonal.SQUEEZE) -> SearchResult:
     """Focal search (see the module docstring): a path of cost <= bound * optimum, guided by ``heuristic``.
@@ -165,7 +159,7 @@ def focal_search(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], he
     mode = _key_mode(key)
     harr = check_heuristic(heuristic, grid.shape).ravel()
     H, W = grid.shape
-    ws, stamp = _workspace(H * W)
+    ws, stamp = _workspace(H * W, FK.new_focal_workspace)
     si, ti = s[0] * W + s[1], t[0] * W + t[1]
     found, cost, exp, gen = FK.focal_kernel(grid.view(np.uint8).ravel(), H, W, si, ti, harr, b, mode,
                                             diagonal_code(diagonal), _key_bits(grid), *ws, stamp)

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from upathfinder.errors import InputError, UPathError
-from upathfinder.eval.bounds import equal_bound
+from upathfinder.eval.bounds import equal_bound, share_guides
 from upathfinder.eval.evaluate import Evaluator, resolve_suite, run_planners
 from upathfinder.eval.labels import (
     ABLATION,
@@ -91,6 +91,7 @@ def run_report(suite: str | os.PathLike = "upf64", out_dir: str | os.PathLike = 
         explicit = set()
     names = list(dict.fromkeys([*table, *[_wname(w) for w in FRONTIER_WEIGHTS]]))
     plist = _prepare(names, explicit, device, notes)
+    share_guides(plist)  # bounded/focal rows of one model: one model load, one prediction
     evaluated = [p.name for p in plist]
     table = [n for n in table if n in evaluated]
     guide, bounds_note = _bound_guide(bound_guide, device)
