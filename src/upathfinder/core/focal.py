@@ -182,7 +182,7 @@ def focal_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, heuris
         >>> g = np.zeros((2, 4, 4), bool)
         >>> r = focal_batch(g, np.zeros((2, 2), int), np.full((2, 2), 3), np.zeros((4, 4)), bound=1.5)
         >>> r.found.tolist(), r.expansions.tolist()
-        ([True, True], [3, 3])
+        ([True, True], [5, 5])
     """
     b = check_bound(bound)
     mode = _key_mode(key)
