@@ -15,16 +15,19 @@ from upathfinder.nn.infer import make_input, predict_cf
 from upathfinder.nn.model import ModelConfig, UPathNet, build_pos_grid, count_parameters, from_transpath
 from upathfinder.nn.weights import list_shipped, load_model, read_meta, resolve, save_model
 
-SHARED = Path(__file__).parents[1] / ".." / "shared" / "data"
-TP = SHARED / "transpath"
 TINY = dict(hidden=32, stages=1, attn_blocks=1)
 
 torch.set_num_threads(1)  # shared 2-core machine: avoid OpenMP barrier stalls
 
 
 @pytest.fixture(scope="module")
-def tp_state() -> dict:
-    return torch.load(TP / "cf.pth", map_location="cpu", weights_only=True)
+def tp_dir(shared_data) -> Path:
+    return shared_data / "transpath"
+
+
+@pytest.fixture(scope="module")
+def tp_state(tp_dir) -> dict:
+    return torch.load(tp_dir / "cf.pth", map_location="cpu", weights_only=True)
 
 
 @pytest.fixture(scope="module")
@@ -67,8 +70,8 @@ def test_bundled_transpath_equals_cf_pth(tp_state):
     assert any(w["name"] == "transpath-cf" and "transpath" in w["aliases"] for w in list_shipped())
 
 
-def test_transpath_predicts_ground_truth_cf(tp_model):
-    grids, goals, hms = zip(*(read_task(TP / "maps" / f"heatmap_{i}_k.xml") for i in range(9)), strict=True)
+def test_transpath_predicts_ground_truth_cf(tp_model, tp_dir):
+    grids, goals, hms = zip(*(read_task(tp_dir / "maps" / f"heatmap_{i}_k.xml") for i in range(9)), strict=True)
     grids, goals, hms = np.array(grids), np.array(goals), np.array(hms)
     pred = predict_cf(tp_model, grids, goals, batch_size=9)
     mask = ~grids
@@ -229,7 +232,7 @@ def test_bad_weights_files(tmp_path):
 def test_upath_name_resolves():
     assert resolve("upath").name == "upath-beta-figures-64.safetensors"
     if not resolve("upath").exists():
-        with pytest.raises(WeightsError, match="not trained/shipped yet"):
+        with pytest.raises(WeightsError, match="shipped names"):
             load_model("upath")
     else:
         assert load_model("upath").config.skips

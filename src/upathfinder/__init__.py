@@ -16,7 +16,9 @@ from upathfinder.core.dijkstra import correction_factor, dijkstra, dijkstra_batc
 from upathfinder.core.grid import Diagonal, octile
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import FormatError, InputError, UPathError, WeightsError
+from upathfinder.examples import example_map, example_scen
 from upathfinder.io.movingai import Scenario, read_map, read_scen, write_map
+from upathfinder.planners import HeuristicPlanner, Planner, get_planner
 
 __version__ = "0.1.0"
 
@@ -32,7 +34,9 @@ __all__ = [
     "BatchResult",
     "Diagonal",
     "FormatError",
+    "HeuristicPlanner",
     "InputError",
+    "Planner",
     "Scenario",
     "SearchResult",
     "UPathError",
@@ -42,6 +46,9 @@ __all__ = [
     "correction_factor",
     "dijkstra",
     "dijkstra_batch",
+    "example_map",
+    "example_scen",
+    "get_planner",
     "learned_heuristic",
     "octile",
     "read_map",

@@ -7,12 +7,13 @@ A* (same tie rule), so their expansions are directly comparable.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from upathfinder.core.astar import BatchResult, astar, astar_batch, check_weight
+from upathfinder.core.astar import BatchResult, astar, astar_batch, check_heuristic, check_weight
 from upathfinder.core.dijkstra import CF_FLOOR, dijkstra_batch
 from upathfinder.core.grid import Diagonal, check_cell, check_grid
 from upathfinder.core.result import SearchResult
@@ -63,12 +64,34 @@ class Planner:
     def plan(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
              diagonal: Diagonal | str = Diagonal.SQUEEZE) -> SearchResult:
         """Solve one task and return the full result (path, closed set)."""
+        return self.plan_timed(grid, start, goal, diagonal)[0]
+
+    def plan_timed(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
+                   diagonal: Diagonal | str = Diagonal.SQUEEZE) -> tuple[SearchResult, float, float]:
+        """``plan`` plus its two phases' wall times: ``(result, predict_s, search_s)``.
+
+        ``predict_s`` is the heuristic phase (the network for learned planners, h* for ``oracle``, ~0 for
+        octile); loading a model is not in it (call ``warm_up`` first to keep it out of a measurement).
+
+        Example:
+            >>> import numpy as np
+            >>> r, predict_s, search_s = AStarPlanner("astar").plan_timed(np.zeros((4, 4), bool), (0, 0), (3, 3))
+            >>> r.expansions, predict_s < 1.0
+            (3, True)
+        """
         grid = check_grid(grid)
         check_cell(grid, start, "start")
         check_cell(grid, goal, "goal")
+        self.warm_up()
+        t0 = time.perf_counter()
         h = self.heuristics(grid[None], np.array([goal], dtype=np.int64), diagonal, 1)
-        return astar(grid, start, goal, heuristic=None if h is None else h[0], weight=self.weight,
-                     diagonal=diagonal)
+        t1 = time.perf_counter()
+        r = astar(grid, start, goal, heuristic=None if h is None else h[0], weight=self.weight,
+                  diagonal=diagonal)
+        return r, t1 - t0, time.perf_counter() - t1
+
+    def warm_up(self) -> None:
+        """Load whatever the planner needs before its first prediction (weights); nothing for octile planners."""
 
 
 @dataclass
@@ -86,12 +109,52 @@ class OraclePlanner(Planner):
 
 @dataclass
 class HeuristicPlanner(Planner):
-    """A* with a heuristic computed by a user function ``fn(grids, goals, diagonal) -> (N, H, W)``."""
+    """A* with a heuristic you supply: a fixed per-cell array, or a function of the tasks.
+
+    Give exactly one of:
+
+    - ``heuristic``: float (H, W) array, the same for every task (for one map and one goal, e.g. an exact
+      ``dijkstra`` or ``learned_heuristic`` result), or (N, H, W) for exactly N tasks in order;
+    - ``fn(grids (N, H, W), goals (N, 2), diagonal name) -> (N, H, W)``, called on every block of tasks.
+
+    Values must be >= 0 and not NaN; ``inf`` prunes a cell. ``weight`` is the WA* weight (default 1).
+
+    Example:
+        >>> import numpy as np
+        >>> from upathfinder import dijkstra
+        >>> g = np.zeros((4, 4), dtype=bool)
+        >>> p = HeuristicPlanner("exact", heuristic=dijkstra(g, (3, 3)))
+        >>> p.plan(g, (0, 0), (3, 3)).expansions
+        3
+    """
 
     fn: Callable[[np.ndarray, np.ndarray, str], np.ndarray] | None = None
+    heuristic: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if (self.fn is None) == (self.heuristic is None):
+            raise InputError(f"HeuristicPlanner {self.name!r}: give exactly one of heuristic= (an array) "
+                             "or fn= (a function)")
+        if self.fn is not None and not callable(self.fn):
+            raise InputError(f"HeuristicPlanner {self.name!r}: fn must be callable, got {type(self.fn).__name__}")
+        if self.heuristic is not None:
+            h = self.heuristic
+            shape = h.shape if isinstance(h, np.ndarray) else ()
+            if len(shape) not in (2, 3):
+                raise InputError(f"HeuristicPlanner {self.name!r}: heuristic must be a numpy array (H, W) or "
+                                 f"(N, H, W), got {type(h).__name__} {shape}")
+            self.heuristic = check_heuristic(h, shape, f"HeuristicPlanner {self.name!r}: heuristic")
 
     def heuristics(self, grids, goals, diagonal, batch_size=32):
-        return np.asarray(self.fn(grids, goals, str(Diagonal.parse(diagonal).value)), dtype=np.float64)
+        if self.fn is not None:
+            return np.asarray(self.fn(grids, goals, str(Diagonal.parse(diagonal).value)), dtype=np.float64)
+        grids3 = grids if grids.ndim == 3 else grids[None]
+        n, hw = grids3.shape[0], grids3.shape[1:]
+        h = self.heuristic
+        if h.shape[-2:] != hw or (h.ndim == 3 and h.shape[0] != n):
+            raise InputError(f"HeuristicPlanner {self.name!r}: heuristic has shape {h.shape}, the tasks need "
+                             f"{hw} or {(n, *hw)}")
+        return np.broadcast_to(h, (n, *hw)) if h.ndim == 2 else h
 
 
 @dataclass
@@ -105,6 +168,10 @@ class LearnedPlanner(Planner):
 
     def __post_init__(self):
         self.learned = True
+
+    def warm_up(self) -> None:
+        """Load the weights now (so that the first ``plan_timed`` measures prediction, not loading)."""
+        _ = self.model
 
     @property
     def model(self):

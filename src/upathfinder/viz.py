@@ -8,9 +8,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from upathfinder.core.result import SearchResult
+from upathfinder.errors import InputError
 from upathfinder.io.atomic import atomic_open
 
-__all__ = ["search_rgb", "save_search_png", "draw_search", "save_figure"]
+__all__ = ["search_rgb", "save_search_png", "draw_search", "save_figure", "legend_handles"]
 
 OBSTACLE = (0.12, 0.12, 0.12)
 FREE = (1.0, 1.0, 1.0)
@@ -32,27 +33,85 @@ def search_rgb(grid: np.ndarray, result: SearchResult | None = None) -> np.ndarr
     return img
 
 
+def _cell_points(ax, shape: tuple[int, int]) -> float:
+    """Side of one grid cell in points on ``ax`` (the image keeps its aspect, so the tighter axis rules)."""
+    pos = ax.get_position()
+    fig = ax.figure
+    return min(pos.width * fig.get_figwidth() / shape[1], pos.height * fig.get_figheight() / shape[0]) * 72.0
+
+
+def legend_handles(result: SearchResult | None = None) -> list:
+    """Legend entries for a search picture: obstacle, expanded (with the count when given), path, start, goal."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    exp = "expanded" if result is None else f"expanded ({result.expansions})"
+    return [Patch(facecolor=OBSTACLE, label="obstacle"), Patch(facecolor=EXPANDED, label=exp),
+            Line2D([], [], color=PATH, lw=2.5, label="path"),
+            Line2D([], [], ls="", marker="o", ms=7, mfc=START, mec="white", label="start"),
+            Line2D([], [], ls="", marker="*", ms=10, mfc=GOAL, mec="white", label="goal")]
+
+
 def draw_search(ax, grid: np.ndarray, result: SearchResult | None, start: Sequence[int], goal: Sequence[int],
-                title: str | None = None) -> None:
-    """Draw one search on a matplotlib axis."""
+                title: str | None = None, legend: bool = False) -> None:
+    """Draw one search on a matplotlib axis, sized to stay readable on any map.
+
+    The path is a line and start/goal are markers whose size follows the cell size on the page, with a floor
+    (1.8 pt line, 9 pt markers): on a 512x512 map a cell is under a point, so pixel colours alone vanish.
+
+    Args:
+        ax: matplotlib axis (its figure size should be final: sizes are computed from it).
+        grid: bool (H, W), True = obstacle.
+        result: the search (None draws the map only).
+        start: (row, col).
+        goal: (row, col).
+        title: axis title.
+        legend: put a legend (obstacle, expanded, path, start, goal) under the picture.
+
+    Example:
+        >>> import matplotlib; matplotlib.use("Agg")
+        >>> import matplotlib.pyplot as plt
+        >>> from upathfinder import astar
+        >>> g = np.zeros((8, 8), dtype=bool); fig, ax = plt.subplots()
+        >>> draw_search(ax, g, astar(g, (0, 0), (7, 7)), (0, 0), (7, 7), legend=True)
+        >>> len(ax.get_legend().get_texts())
+        5
+        >>> plt.close(fig)
+    """
     ax.imshow(search_rgb(grid, result), interpolation="nearest")
-    size = max(8.0, 600.0 / max(grid.shape))
-    ax.scatter([start[1]], [start[0]], s=size, c=[START], marker="o", edgecolors="white", linewidths=0.8,
-               zorder=3, label="start")
-    ax.scatter([goal[1]], [goal[0]], s=size * 1.4, c=[GOAL], marker="*", edgecolors="white", linewidths=0.6,
-               zorder=3, label="goal")
+    cell = _cell_points(ax, grid.shape)
+    if result is not None and len(result.path) > 1:
+        rows, cols = zip(*result.path, strict=True)
+        ax.plot(cols, rows, color=PATH, lw=max(0.8 * cell, 1.8), solid_capstyle="round",
+                solid_joinstyle="round", zorder=2)
+    d = max(1.2 * cell, 9.0)  # marker diameter in points
+    ax.scatter([start[1]], [start[0]], s=d**2, c=[START], marker="o", edgecolors="white",
+               linewidths=max(0.08 * d, 0.8), zorder=3)
+    ax.scatter([goal[1]], [goal[0]], s=(1.5 * d) ** 2, c=[GOAL], marker="*", edgecolors="white",
+               linewidths=max(0.06 * d, 0.6), zorder=3)
+    ax.set_xlim(-0.5, grid.shape[1] - 0.5)
+    ax.set_ylim(grid.shape[0] - 0.5, -0.5)
     ax.set_xticks([])
     ax.set_yticks([])
     if title:
         ax.set_title(title, fontsize=9)
+    if legend:
+        ax.legend(handles=legend_handles(result), loc="upper center", bbox_to_anchor=(0.5, -0.01), ncol=5,
+                  fontsize=8, frameon=False, handlelength=1.4, columnspacing=1.0)
 
 
 def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> None:
-    """Save a matplotlib figure as PNG atomically (temp file + rename), creating the folder, and close it."""
+    """Save a matplotlib figure as PNG atomically (temp file + rename) and close it.
+
+    The folder must exist: a missing one is an ``InputError`` naming it, the same rule as every other output
+    (a typo in a folder name should not silently create a new tree).
+    """
     import matplotlib.pyplot as plt
 
-    os.makedirs(os.path.dirname(os.fspath(path)) or ".", exist_ok=True)
     try:
+        parent = os.path.dirname(os.path.abspath(os.fspath(path)))
+        if not os.path.isdir(parent):
+            raise InputError(f"{os.fspath(path)}: folder {parent} does not exist")
         with atomic_open(path, "wb") as fh:
             fig.savefig(fh, format="png", dpi=dpi, bbox_inches="tight")
     finally:
@@ -61,13 +120,22 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> None:
 
 def save_search_png(path: str | os.PathLike, grid: np.ndarray, result: SearchResult, start: Sequence[int],
                     goal: Sequence[int], title: str | None = None) -> None:
-    """Write a PNG of one search (expanded cells magenta, path green, start blue, goal red)."""
+    """Write a PNG of one search (expanded cells magenta, path green, start blue, goal red) with a legend.
+
+    Example:
+        >>> import tempfile, os
+        >>> from upathfinder import astar
+        >>> g = np.zeros((8, 8), dtype=bool); p = os.path.join(tempfile.mkdtemp(), "s.png")
+        >>> save_search_png(p, g, astar(g, (0, 0), (7, 7)), (0, 0), (7, 7))
+        >>> open(p, "rb").read(4)
+        b'\\x89PNG'
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    side = 6.0 if max(grid.shape) > 128 else 4.5
-    fig, ax = plt.subplots(figsize=(side, side * grid.shape[0] / grid.shape[1] + 0.4))
-    draw_search(ax, grid, result, start, goal, title)
+    side = 7.0 if max(grid.shape) > 128 else 4.5
+    fig, ax = plt.subplots(figsize=(side, side * grid.shape[0] / grid.shape[1] + 0.6))
+    draw_search(ax, grid, result, start, goal, title, legend=True)
     save_figure(fig, path)

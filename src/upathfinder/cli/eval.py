@@ -2,6 +2,10 @@
 
 ``astar`` always runs as the baseline; it is printed and written only when asked for with ``--planner astar``.
 Search runs in ``--workers`` processes (default: every core); the network runs here, at ``--batch-size``.
+Every planner runs on every task, but the metrics keep only the tasks where A* found a path, start != goal
+and the A* cost is at least 1.05 x the octile distance (the UPF task rule; the others are too easy to tell
+planners apart); the table header gives the counts (N tasks, K kept, D dropped). A full named suite is
+20,000 (upf64) tasks: use --per-topology N for a quick look.
 
 Example:
     upathfinder eval --suite upf64 --planner astar --planner wastar:2 --planner upath --json out.json

@@ -5,21 +5,26 @@ the WA* frontier, the J(lambda) trade-off with crossovers, runtime against batch
 present), the ablation, the 128x128 transfer and Fig. 1-like pictures.
 
 Example:
-    upathfinder report --suite upf64 --out reports/upf64/ --per-topology 100 --batch-sizes 1,10,100
+    upathfinder report --suite upf64 --per-topology 20 --batch-sizes 1,10 --out my-report/
+
+Without --out the report goes to ./report-<suite name>/ (never into the committed reports/ folder unless
+--out names it).
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-__all__ = ["register", "run"]
+__all__ = ["register", "run", "default_out"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="write the evaluation report (Markdown + PNG figures + JSON)",
                        description=__doc__.split("\n\nExample")[0].replace("``", ""))
     p.add_argument("--suite", required=True, help="suite .npz file, or upf64 / upf128")
-    p.add_argument("--out", required=True, help="output folder (created)")
+    p.add_argument("--out", default=None,
+                   help="output folder (created; default ./report-<suite name>/, e.g. report-upf64/)")
     p.add_argument("--per-topology", type=int, default=None, metavar="N",
                    help="only the first N tasks of each topology")
     p.add_argument("--planners", nargs="+", default=None, metavar="NAME",
@@ -35,10 +40,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def default_out(suite: str) -> str:
+    """The report folder when --out is not given: ``report-<stem of the suite>`` in the current folder.
+
+    Example:
+        >>> default_out("upf64"), default_out("runs/my suite.npz")
+        ('report-upf64', 'report-my suite')
+    """
+    return f"report-{Path(suite).name.removesuffix('.npz')}"
+
+
 def run(args: argparse.Namespace) -> int:
     from upathfinder.eval.report import run_report
 
-    path = run_report(args.suite, args.out, planners=args.planners, per_topology=args.per_topology,
+    out = args.out or default_out(args.suite)
+    path = run_report(args.suite, out, planners=args.planners, per_topology=args.per_topology,
                       batch_sizes=args.batch_sizes, device=args.device, workers=args.workers,
                       batch_size=args.batch_size, timing_tasks=args.timing_tasks, progress=not args.no_progress)
     print(f"wrote {path}")

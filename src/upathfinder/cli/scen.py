@@ -16,7 +16,9 @@ __all__ = ["register", "run"]
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scen", help="solve a .scen file, compare with its optimal lengths",
                        description="Solve every row of a Moving AI .scen file with A* and print per-bucket "
-                                   "agreement with the stored optimal lengths (computed under nocut).")
+                                   "agreement with the stored optimal lengths (computed under nocut). Exit "
+                                   "status: 0 when every row agrees, 1 when any row disagrees (agreement "
+                                   "below 100%), 2 on bad input.")
     p.add_argument("scen", help="Moving AI version 1 .scen file")
     p.add_argument("--map-dir", required=True, help="folder holding the scenario's .map files")
     add_diagonal(p, default="nocut")

@@ -29,6 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--out", default=None, help="output .npz (default upf<SIZE>.npz, or suite<SIZE>.npz)")
     b.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     b.add_argument("--max-tries", type=int, default=None, help="map draws per task before giving up")
+    b.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_diagonal(b)
     b.set_defaults(func=run)
 
@@ -63,7 +64,7 @@ def _build(args: argparse.Namespace) -> int:
     names = parse_names(args.topologies)
     out = args.out or (f"upf{args.size}.npz" if names == UPF else f"suite{args.size}.npz")
     suite = build_suite(names, args.size, args.per_topology, args.seed, args.diagonal, workers=args.workers,
-                        max_tries=args.max_tries or DEFAULT_MAX_TRIES)
+                        max_tries=args.max_tries or DEFAULT_MAX_TRIES, show_progress=not args.no_progress)
     path = save_suite(suite, out)
     print(f"wrote {path}: {len(suite)} tasks, {len(names)} topologies, {args.size}x{args.size}, "
           f"seed {args.seed}, diagonal {suite.diagonal}")

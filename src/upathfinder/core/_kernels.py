@@ -316,7 +316,11 @@ def dijkstra_batch_kernel(blocked, goals, H, W, diag, out):
 
 @njit(cache=True)
 def cf_kernel(blocked, H, W, t, hstar, cf, mask):
-    """cf = h_oct / h* at reachable free non-goal cells, 1 at the goal and obstacles, 0 where unreachable."""
+    """cf = min(1, h_oct / h*) at reachable free non-goal cells, 1 at the goal and obstacles, 0 where unreachable.
+
+    The min: h* >= h_oct exactly, but h* is a float sum along a path and h_oct a closed form, so the ratio can
+    exceed 1 by a few ulps (1 + 1.8e-15 seen on 512x512); the target's range is [0, 1] exactly.
+    """
     gr = t // W
     gc = t % W
     for i in range(H * W):
@@ -331,4 +335,4 @@ def cf_kernel(blocked, H, W, t, hstar, cf, mask):
         elif h == np.inf:
             cf[i] = 0.0
         else:
-            cf[i] = _octile(i // W, i % W, gr, gc) / h
+            cf[i] = min(1.0, _octile(i // W, i % W, gr, gc) / h)

@@ -45,13 +45,22 @@ def _key_bits(grids: np.ndarray) -> int:
 
 
 def check_weight(weight: float) -> float:
-    """Validate a WA* weight: a finite number >= 0 (1 = A*, 0 = Dijkstra order)."""
+    """Validate a WA* weight: a finite number >= 1 (f = g + w·h; 1 = A*).
+
+    The one rule for ``astar(weight=...)``, ``astar_batch`` and ``wastar:W``. Below 1 a consistent heuristic only
+    gets weaker (the same optimal paths, more expansions than A*), so such a weight is refused as a likely
+    mistake; for uniform-cost (Dijkstra) order pass ``heuristic=np.zeros(grid.shape)``.
+
+    Example:
+        >>> check_weight("2.5")
+        2.5
+    """
     try:
         w = float(weight)
     except (TypeError, ValueError):
         raise InputError(f"weight must be a number, got {weight!r}") from None
-    if not math.isfinite(w) or w < 0:
-        raise InputError(f"weight must be finite and >= 0, got {weight!r}")
+    if not math.isfinite(w) or w < 1:
+        raise InputError(f"weight must be a finite number >= 1 (1 = A*), got {weight!r}")
     return w
 
 
@@ -88,7 +97,7 @@ def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuris
         start: (row, col) of a free cell.
         goal: (row, col) of a free cell.
         heuristic: None for octile, or float (H, W) per-cell values (``inf`` prunes a cell).
-        weight: WA* weight w >= 0.
+        weight: WA* weight w >= 1 (1 = A*; see ``check_weight``).
         diagonal: ``squeeze`` | ``cut`` | ``nocut``.
         reopen: reopen closed nodes whose g improves (for inconsistent heuristics).
 

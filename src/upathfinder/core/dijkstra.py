@@ -10,9 +10,12 @@ from upathfinder.core._lazy import kernels as K
 from upathfinder.core.grid import Diagonal, check_cell, check_grid, diagonal_code, octile
 from upathfinder.errors import InputError
 
-__all__ = ["dijkstra", "dijkstra_batch", "correction_factor", "learned_heuristic", "CF_FLOOR"]
+__all__ = ["dijkstra", "dijkstra_batch", "correction_factor", "learned_heuristic", "CF_FLOOR", "CF_SLACK"]
 
+#: cf is floored here before dividing, so h stays finite (a cell with cf = 0 is unlikely, never pruned).
 CF_FLOOR = 1e-9
+#: How far above 1 a cf given to ``learned_heuristic`` may be (float error) before it is refused.
+CF_SLACK = 1e-6
 
 
 def dijkstra(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str = Diagonal.SQUEEZE) -> np.ndarray:
@@ -81,9 +84,18 @@ def correction_factor(grid: np.ndarray, goal: Sequence[int],
                       diagonal: Diagonal | str = Diagonal.SQUEEZE) -> tuple[np.ndarray, np.ndarray]:
     """The learning target cf = h_oct / h* and the loss mask.
 
+    The range is [0, 1] exactly (docs/ARCHITECTURE.md, "cf range"): min(1, h_oct / h*) at free non-goal
+    cells that reach the goal (the min only removes float error, h* >= h_oct), 1 at the goal, 0 at free cells
+    that cannot reach it (the limit of h_oct / h* for h* = inf; they stay in the mask), 1 (a dummy) at
+    obstacles.
+
+    Args:
+        grid: bool (H, W), True = obstacle.
+        goal: (row, col) of a free cell.
+        diagonal: the diagonal rule of h*.
+
     Returns:
-        (cf, mask): cf float64 (H, W) in [0, 1]: h_oct / h* at reachable free non-goal cells, 1 at the goal,
-        0 at free cells that cannot reach the goal, 1 (a dummy) at obstacles; mask bool = free & not goal.
+        (cf, mask): cf float64 (H, W) in [0, 1]; mask bool (H, W) = free & not goal (the loss mask).
 
     Example:
         >>> import numpy as np
@@ -97,10 +109,46 @@ def correction_factor(grid: np.ndarray, goal: Sequence[int],
 
 
 def learned_heuristic(cf: np.ndarray, goal: Sequence[int]) -> np.ndarray:
-    """The heuristic A* uses with a predicted cf: h = h_oct / max(cf, 1e-9)."""
+    """The per-cell heuristic A* uses with a (predicted) correction factor: h = h_oct / max(cf, 1e-9).
+
+    This is the UPath / TransPath heuristic: cf = 1 gives the octile distance, smaller cf scales it up
+    towards the true cost-to-go (cf = h_oct / h* gives h = h* exactly), and cf near 0 makes a cell look
+    unreachable (h up to 1e9 * h_oct) without ever making it ``inf`` (so the search stays complete).
+    Pass the result as ``astar(..., heuristic=h)``.
+
+    Args:
+        cf: real (H, W) array in [0, 1] (a network's output, or ``correction_factor``'s target). Values above 1
+            by at most 1e-6 (float error) are clamped to 1; anything else outside [0, 1] is refused.
+        goal: (row, col) inside the (H, W) shape; h is 0 there.
+
+    Returns:
+        float64 (H, W): h >= h_oct everywhere, 0 at the goal.
+
+    Raises:
+        InputError: cf not 2-D, not real, NaN or out of range; goal not a cell of cf's shape.
+
+    Example:
+        >>> import numpy as np
+        >>> from upathfinder import astar
+        >>> g = np.zeros((1, 4), dtype=bool)
+        >>> learned_heuristic(np.array([[0.5, 1.0, 1.0, 1.0]]), (0, 3)).tolist()
+        [[6.0, 2.0, 1.0, 0.0]]
+        >>> cf, _ = correction_factor(g, (0, 3))          # the exact cf gives h = h*: A* walks straight in
+        >>> astar(g, (0, 0), (0, 3), heuristic=learned_heuristic(cf, (0, 3))).expansions
+        3
+    """
+    if not isinstance(cf, np.ndarray) or cf.dtype.kind not in "fiu":
+        desc = f"dtype {cf.dtype}" if isinstance(cf, np.ndarray) else type(cf).__name__
+        raise InputError(f"cf must be a real-valued numpy array, got {desc}")
     cf = np.asarray(cf, dtype=np.float64)
-    if cf.ndim != 2:
-        raise InputError(f"cf must be 2-D (H, W), got shape {cf.shape}")
+    if cf.ndim != 2 or 0 in cf.shape:
+        raise InputError(f"cf must be a non-empty 2-D array (H, W), got shape {cf.shape}")
     if np.isnan(cf).any():
-        raise InputError("cf contains NaN")
-    return octile(cf.shape, goal) / np.maximum(cf, CF_FLOOR)
+        at = tuple(int(x) for x in np.argwhere(np.isnan(cf))[0])
+        raise InputError(f"cf has NaN at {at}")
+    bad = (cf < 0) | (cf > 1 + CF_SLACK)
+    if bad.any():
+        at = tuple(int(x) for x in np.argwhere(bad)[0])
+        raise InputError(f"cf must lie in [0, 1], got {cf[at]:g} at {at}")
+    t = check_cell(np.zeros(cf.shape, dtype=np.bool_), goal, "goal")
+    return octile(cf.shape, t) / np.clip(cf, CF_FLOOR, 1.0)

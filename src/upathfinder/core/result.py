@@ -29,12 +29,27 @@ class SearchResult:
     generated: int
     closed: np.ndarray = field(repr=False)
 
-    def to_json(self) -> dict:
-        """The ``upathfinder plan --json`` object."""
+    def to_json(self, planner: str | None = None, predict_s: float | None = None,
+                search_s: float | None = None) -> dict:
+        """The ``upathfinder plan --json`` object.
+
+        Keys: ``planner`` (the name as given, e.g. ``"upath"``; None when not given), ``found``, ``cost``
+        (None when not found), ``expansions``, ``generated``, ``predict_s`` / ``search_s`` (wall seconds of the
+        heuristic and search phases; None when not measured), ``path`` ([[row, col], ...] start to goal).
+
+        Example:
+            >>> import numpy as np
+            >>> r = SearchResult(True, 1.0, [(0, 0), (0, 1)], 1, 2, np.zeros((1, 2), bool))
+            >>> sorted(r.to_json("astar", 0.0, 1e-5))
+            ['cost', 'expansions', 'found', 'generated', 'path', 'planner', 'predict_s', 'search_s']
+        """
         return {
+            "planner": planner,
             "found": self.found,
             "cost": self.cost if self.found else None,
             "expansions": self.expansions,
             "generated": self.generated,
+            "predict_s": None if predict_s is None else float(predict_s),
+            "search_s": None if search_s is None else float(search_s),
             "path": [[int(r), int(c)] for r, c in self.path],
         }

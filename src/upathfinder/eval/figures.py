@@ -82,24 +82,30 @@ def frontier(path: str | os.PathLike, wastar: Sequence[tuple[str, float, float, 
     """
     plt = _plt()
     w = sorted(wastar, key=lambda t: t[3])
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
+    # constrained layout reserves room for a figure legend outside both panels: inside one it covered points
+    # (the oracle sits top-left, where "best" put the legend).
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5.2), layout="constrained")
     for ax, k, ylabel in ((axes[0], 1, "optimal found, %"), (axes[1], 2, "cost ratio, % (up = cheaper)")):
         xs = [t[3] for t in w]
         ys = [t[k] for t in w]
         ax.plot(xs, ys, "-o", color="0.35", lw=1.6, ms=4, label="A* / WA* frontier", zorder=2)
-        for t in w:
-            ax.annotate(t[0], (t[3], t[k]), textcoords="offset points", xytext=(4, 4), fontsize=7,
-                        color="0.3")
+        for i, t in enumerate(w):
+            # Neighbouring weights (w=5, w=10) lie a few % apart: labels alternate below-left / above-right.
+            left = i % 2 == 0 and i < len(w) - 1
+            ax.annotate(t[0], (t[3], t[k]), textcoords="offset points", xytext=(-6, -4) if left else (6, 4),
+                        ha="right" if left else "left", va="top" if left else "bottom", fontsize=7.5,
+                        color="0.25")
         for j, t in enumerate(points):
-            ax.scatter([t[3]], [t[k]], s=46, marker="o^sDvP*X"[j % 8], zorder=3, label=t[0])
+            ax.scatter([t[3]], [t[k]], s=52, marker="o^sDvP*X"[j % 8], color=f"C{j % 10}", zorder=3, label=t[0])
         ax.set_xlabel("expansions ratio, % of A* (left = fewer)")
         ax.set_ylabel(ylabel)
+        ax.margins(x=0.08, y=0.08)
         if k == 2:
             ax.invert_yaxis()  # so that "above the curve" means better on both panels
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="best")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(labels)), fontsize=8, frameon=False)
     fig.suptitle("A learned planner pays off only above the WA* curve", fontsize=10)
-    fig.tight_layout()
     return _save(fig, path)
 
 
@@ -187,7 +193,7 @@ def searches(path: str | os.PathLike, tasks: Sequence[tuple[np.ndarray, tuple, t
         ...                         [("A*", [r])]))
         True
     """
-    from upathfinder.viz import draw_search
+    from upathfinder.viz import draw_search, legend_handles
 
     plt = _plt()
     ncol, nrow = len(tasks), len(rows)
@@ -203,4 +209,6 @@ def searches(path: str | os.PathLike, tasks: Sequence[tuple[np.ndarray, tuple, t
             else:
                 axes[i][j].title.set_fontsize(8)
     fig.tight_layout()
+    fig.legend(handles=legend_handles(), loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=5, fontsize=8,
+               frameon=False)
     return _save(fig, path)

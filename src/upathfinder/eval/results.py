@@ -242,7 +242,8 @@ class EvalResult:
 
     def _header_line(self) -> str:
         k = int(np.count_nonzero(self.kept))
-        return (f"suite {self.suite_path}: {len(self.suite)} tasks, {k} kept, {self.suite.shape[0]}x"
+        return (f"suite {self.suite_path}: {len(self.suite)} tasks, {k} kept, {len(self.suite) - k} dropped "
+                f"(kept: A* found a path, start != goal, A* cost >= 1.05 h_oct), {self.suite.shape[0]}x"
                 f"{self.suite.shape[1]}, diagonal {self.suite.diagonal}; device {self.device_label}, "
                 f"batch {self.batch_size}, {self.workers} search worker(s); ratios vs A* in % (100 = A*)")
 

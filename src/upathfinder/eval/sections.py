@@ -225,7 +225,7 @@ class _Doc:
             y_opt = frontier_gap([(c["exp_ratio_mean"], c["optimal_found"]) for _, c in curve], x)
             y_cost = frontier_gap([(c["exp_ratio_mean"], c["cost_ratio_mean"]) for _, c in curve], x)
             if y_opt is None:
-                verdict = "outside the WA* range of expansions"
+                verdict = _outside_verdict(a, curve)
             else:
                 above_opt = a["optimal_found"] > y_opt
                 above_cost = a["cost_ratio_mean"] < y_cost
@@ -365,4 +365,29 @@ class _Doc:
                   "10 kept tasks of its topology) solved by each planner: expanded cells magenta, path "
                   "green, start blue, goal red.", "", f"![searches]({fig1})"]
         return "\n".join(lines)
+
+
+def _outside_verdict(a: dict, curve: list[tuple[str, dict]]) -> str:
+    """Verdict for a planner whose expansions ratio lies outside the WA* curve's range.
+
+    Right of it (more expansions than A*, the curve's right end) it is compared with A*; left of it (fewer
+    expansions than the largest weight) with that end point, so the text says whether it is better or worse
+    and on which axes instead of only "outside".
+    """
+    pts = sorted(curve, key=lambda t: t[1]["exp_ratio_mean"])
+    right = a["exp_ratio_mean"] > pts[-1][1]["exp_ratio_mean"]
+    name, ref = pts[-1] if right else pts[0]
+    label = "A*" if name == "astar" else f"WA* w={name.split(':')[1]}"
+    opt = a["optimal_found"] - ref["optimal_found"]
+    cost = a["cost_ratio_mean"] - ref["cost_ratio_mean"]
+    better = [ax for ax, d in (("optimal found", opt), ("cost ratio", -cost)) if d > 1e-12]
+    worse = [ax for ax, d in (("optimal found", opt), ("cost ratio", -cost)) if d < -1e-12]
+    where = (f"more expansions than {label} (right of the WA* curve)" if right
+             else f"fewer expansions than {label} (left of the WA* curve)")
+    if len(worse) == 2:
+        return f"{where} and worse on optimal found and cost ratio too"
+    if len(better) == 2:
+        return f"{where} and better on optimal found and cost ratio too"
+    parts = [f"better on {' and '.join(better)}"] * bool(better) + [f"worse on {' and '.join(worse)}"] * bool(worse)
+    return f"{where}; against it: {', '.join(parts) or 'the same paths'}"
 

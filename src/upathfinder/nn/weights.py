@@ -34,7 +34,8 @@ from upathfinder.errors import InputError, WeightsError
 from upathfinder.io.atomic import atomic_write_bytes
 from upathfinder.nn.model import ModelConfig, UPathNet
 
-__all__ = ["WEIGHTS_DIR", "ALIASES", "save_model", "load_model", "read_meta", "resolve", "list_shipped"]
+__all__ = ["WEIGHTS_DIR", "ALIASES", "save_model", "load_model", "read_meta", "resolve", "list_shipped",
+           "shipped_names"]
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
 ALIASES = {"transpath": "transpath-cf", "upath": "upath-beta-figures-64"}
@@ -131,8 +132,8 @@ def read_meta(path_or_name: str | os.PathLike) -> dict:
     st_path = resolve(path_or_name)
     js_path = _paths(st_path)[1]
     if not st_path.exists():
-        hint = " (the default UPath model is not trained/shipped yet)" if str(path_or_name) == "upath" else ""
-        raise WeightsError(f"{st_path}: weights file not found{hint}")
+        raise WeightsError(f"weights {str(path_or_name)!r} not found ({st_path}); shipped names: "
+                           f"{', '.join(shipped_names())} (or give the path of a .safetensors file)")
     if not js_path.exists():
         raise WeightsError(f"{st_path}: missing sidecar {js_path.name} (architecture unknown, "
                            f"refusing to guess)")
@@ -191,6 +192,17 @@ def load_model(path_or_name: str | os.PathLike, device: str | torch.device = "cp
     model.load_state_dict(tensors, strict=True)
     model.meta = side
     return model.to(device).eval()
+
+
+def shipped_names() -> list[str]:
+    """Every name ``load_model`` resolves to a bundled file: the aliases first, then the file stems.
+
+    Example:
+        >>> shipped_names()[:2]
+        ['transpath', 'upath']
+    """
+    stems = sorted(p.stem for p in WEIGHTS_DIR.glob("*.safetensors"))
+    return [a for a, stem in ALIASES.items() if stem in stems] + stems
 
 
 def list_shipped() -> list[dict]:

@@ -1,0 +1,88 @@
+"""Every code block marked runnable in README.md and docs/*.md runs as printed (docs/ARCHITECTURE.md, "Runnable
+documentation").
+
+A block is runnable when the line before its opening fence is ``<!-- runnable -->`` and its language is
+``python`` or ``bash``. Each block runs in its own temporary folder (so it cannot write into the checkout),
+in which ``src`` links to the repository's ``src/`` so that paths written for a reader standing in the
+repository root (``src/upathfinder/data/AR0011SR.map``) resolve; ``upathfinder`` and ``python`` are the ones of
+this interpreter's environment. A block fails the test when it exits non-zero.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+MARKER = "<!-- runnable -->"
+FENCE = re.compile(r"^```(\w*)\s*$")
+TIMEOUT_S = 600  # a hung block should fail, not stall CI; the documented blocks take seconds to ~2 minutes
+
+
+def doc_files() -> list[Path]:
+    return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def runnable_blocks(path: Path) -> list[tuple[int, str, str]]:
+    """``(line of the opening fence, language, code)`` of each block marked runnable in ``path``."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    out, i = [], 0
+    while i < len(lines):
+        m = FENCE.match(lines[i])
+        if not m or not m.group(1):
+            i += 1
+            continue
+        j = next((k for k in range(i + 1, len(lines)) if lines[k].startswith("```")), None)
+        if j is None:
+            raise AssertionError(f"{path.name}:{i + 1}: code block never closed")
+        prev = next((lines[k].strip() for k in range(i - 1, -1, -1) if lines[k].strip()), "")
+        if prev == MARKER:
+            out.append((i + 1, m.group(1), "\n".join(lines[i + 1:j]) + "\n"))
+        i = j + 1
+    return out
+
+
+BLOCKS = [(p, line, lang, code) for p in doc_files() for line, lang, code in runnable_blocks(p)]
+
+
+def test_runnable_blocks_exist():
+    # Losing the markers must not turn this test into a silent pass: the README's Python example and its
+    # command tour are runnable.
+    readme = [lang for p, _, lang, _ in BLOCKS if p.name == "README.md"]
+    assert readme.count("python") >= 1 and readme.count("bash") >= 1, readme
+
+
+def test_marker_only_on_known_languages():
+    bad = [f"{p.name}:{line} ({lang})" for p, line, lang, _ in BLOCKS if lang not in ("python", "bash")]
+    assert not bad, f"runnable blocks must be python or bash: {bad}"
+
+
+def test_block_finder_reads_markers(tmp_path):
+    doc = tmp_path / "d.md"
+    doc.write_text("text\n\n<!-- runnable -->\n```python\nprint(1)\n```\n\n```bash\nfalse\n```\n"
+                   "<!-- runnable -->\n\n```bash\necho hi\n```\n")
+    assert runnable_blocks(doc) == [(4, "python", "print(1)\n"), (13, "bash", "echo hi\n")]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path, line, lang, code",
+                         [pytest.param(*b, id=f"{b[0].name}:{b[1]}") for b in BLOCKS])
+def test_block_runs(path, line, lang, code, tmp_path):
+    (tmp_path / "src").symlink_to(ROOT / "src", target_is_directory=True)
+    env = dict(os.environ)
+    env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
+    env["MPLBACKEND"] = "Agg"
+    if lang == "python":
+        script = tmp_path / "block.py"
+        script.write_text(code, encoding="utf-8")
+        cmd = [sys.executable, str(script)]
+    else:
+        cmd = ["bash", "-euo", "pipefail", "-c", code]
+    r = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert r.returncode == 0, (f"{path.name}:{line}: {lang} block exited {r.returncode}\n"
+                               f"--- stdout\n{r.stdout[-3000:]}\n--- stderr\n{r.stderr[-3000:]}")
