@@ -69,20 +69,33 @@ def test_block_finder_reads_markers(tmp_path):
     assert runnable_blocks(doc) == [(4, "python", "print(1)\n"), (13, "bash", "echo hi\n")]
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("path, line, lang, code",
-                         [pytest.param(*b, id=f"{b[0].name}:{b[1]}") for b in BLOCKS])
-def test_block_runs(path, line, lang, code, tmp_path):
-    (tmp_path / "src").symlink_to(ROOT / "src", target_is_directory=True)
+def run_block(lang: str, code: str, folder: Path, timeout: float = TIMEOUT_S) -> subprocess.CompletedProcess:
+    """Run one block the documented way: in ``folder`` (with ``src`` linked to the repository's), this
+    environment's ``upathfinder`` / ``python`` first on PATH, bash under ``set -euo pipefail``."""
+    (folder / "src").symlink_to(ROOT / "src", target_is_directory=True)
     env = dict(os.environ)
     env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
     env["MPLBACKEND"] = "Agg"
     if lang == "python":
-        script = tmp_path / "block.py"
+        script = folder / "block.py"
         script.write_text(code, encoding="utf-8")
         cmd = [sys.executable, str(script)]
     else:
         cmd = ["bash", "-euo", "pipefail", "-c", code]
-    r = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
+    return subprocess.run(cmd, cwd=folder, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path, line, lang, code",
+                         [pytest.param(*b, id=f"{b[0].name}:{b[1]}") for b in BLOCKS])
+def test_block_runs(path, line, lang, code, tmp_path):
+    r = run_block(lang, code, tmp_path)
     assert r.returncode == 0, (f"{path.name}:{line}: {lang} block exited {r.returncode}\n"
                                f"--- stdout\n{r.stdout[-3000:]}\n--- stderr\n{r.stderr[-3000:]}")
+
+
+def test_a_failing_block_fails(tmp_path):
+    # set -e: an early failing command is not hidden by a later one that succeeds.
+    for name, lang, code in (("a", "bash", "false\necho still here\n"), ("b", "python", "assert 1 == 2\n")):
+        (tmp_path / name).mkdir()
+        assert run_block(lang, code, tmp_path / name).returncode != 0, name

@@ -23,7 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--start", type=cell, required=True, help="start cell ROW,COL")
     p.add_argument("--goal", type=cell, required=True, help="goal cell ROW,COL")
     p.add_argument("--planner", default="astar",
-                   help="astar | wastar:W | upath[:WEIGHTS] | transpath (default astar)")
+                   help="astar | wastar:W | upath[:WEIGHTS] | transpath | oracle (default astar); W >= 1, "
+                        "WEIGHTS = a shipped name or a .safetensors path")
     add_diagonal(p)
     p.add_argument("--json", action="store_true", help="print one JSON object to stdout")
     p.add_argument("--png", help="write a picture: expanded cells (magenta), path (green), start and goal")
