@@ -71,7 +71,7 @@ class Planner:
         """``plan`` plus its two phases' wall times: ``(result, predict_s, search_s)``.
 
         ``predict_s`` is the heuristic phase (the network for learned planners, h* for ``oracle``, ~0 for
-        octile); loading a model is not in it (call ``warm_up`` first to keep it out of a measurement).
+        octile); loading a model is not in it (``warm_up`` runs before the clock starts).
 
         Example:
             >>> import numpy as np
@@ -114,7 +114,8 @@ class HeuristicPlanner(Planner):
     Give exactly one of:
 
     - ``heuristic``: float (H, W) array, the same for every task (for one map and one goal, e.g. an exact
-      ``dijkstra`` or ``learned_heuristic`` result), or (N, H, W) for exactly N tasks in order;
+      ``dijkstra`` or ``learned_heuristic`` result), or (N, H, W) for the N tasks of one ``solve_batch``
+      call, in order (``evaluate`` asks for blocks of tasks: give it an (H, W) array or ``fn``);
     - ``fn(grids (N, H, W), goals (N, 2), diagonal name) -> (N, H, W)``, called on every block of tasks.
 
     Values must be >= 0 and not NaN; ``inf`` prunes a cell. ``weight`` is the WA* weight (default 1).
