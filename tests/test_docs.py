@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -21,7 +23,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 MARKER = "<!-- runnable -->"
 FENCE = re.compile(r"^```(\w*)\s*$")
-TIMEOUT_S = 600  # a hung block should fail, not stall CI; the documented blocks take seconds to ~2 minutes
+# A hung block should fail, not stall CI. The documented blocks take under a minute each on a quiet 2-core
+# machine, but 10+ minutes when niced behind two training runs, so the limit only catches a real hang.
+TIMEOUT_S = 3600
 
 
 def doc_files() -> list[Path]:
@@ -82,7 +86,17 @@ def run_block(lang: str, code: str, folder: Path, timeout: float = TIMEOUT_S) ->
         cmd = [sys.executable, str(script)]
     else:
         cmd = ["bash", "-euo", "pipefail", "-c", code]
-    return subprocess.run(cmd, cwd=folder, env=env, capture_output=True, text=True, timeout=timeout)
+    # Own process group: on a timeout the commands the shell started die with it instead of running on.
+    proc = subprocess.Popen(cmd, cwd=folder, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, err = proc.communicate()
+        raise AssertionError(f"block did not finish in {timeout} s\n--- stdout\n{out[-3000:]}\n"
+                             f"--- stderr\n{err[-3000:]}") from None
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
 
 
 @pytest.mark.slow
@@ -92,6 +106,15 @@ def test_block_runs(path, line, lang, code, tmp_path):
     r = run_block(lang, code, tmp_path)
     assert r.returncode == 0, (f"{path.name}:{line}: {lang} block exited {r.returncode}\n"
                                f"--- stdout\n{r.stdout[-3000:]}\n--- stderr\n{r.stderr[-3000:]}")
+
+
+def test_a_hung_block_is_killed_with_its_children(tmp_path):
+    marker = tmp_path / "alive"
+    code = f"(sleep 3; touch {marker}) &\nsleep 30\n"
+    with pytest.raises(AssertionError, match="did not finish in 1 s"):
+        run_block("bash", code, tmp_path, timeout=1)
+    time.sleep(4)
+    assert not marker.exists(), "a child of the timed-out block kept running"
 
 
 def test_a_failing_block_fails(tmp_path):
