@@ -9,12 +9,13 @@ sees only the map and the goal), and ``plan_many(grid, goal, starts)`` reuses it
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from upathfinder.core.astar import BatchResult, astar, astar_batch, check_weight
+from upathfinder.core.astar import BatchResult, astar, astar_batch, check_heuristic, check_weight
 from upathfinder.core.dijkstra import CF_FLOOR, dijkstra_batch
 from upathfinder.core.focal import bounded_astar, bounded_batch, check_bound, focal_batch, focal_search
 from upathfinder.core.grid import Diagonal, check_cell, check_grid, octile_batch
@@ -94,6 +95,31 @@ class Planner:
         check_cell(grid, start, "start")  # before the heuristic: a bad start must not cost a network call
         return self.prepare(grid, goal, diagonal).plan(start, record_order=record_order)
 
+    def plan_timed(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
+                   diagonal: Diagonal | str = Diagonal.SQUEEZE) -> tuple[SearchResult, float, float]:
+        """``plan`` plus its two phases' wall times: ``(result, predict_s, search_s)``.
+
+        ``predict_s`` is the heuristic phase (the network for learned planners, h* for ``oracle``, ~0 for
+        octile); loading a model is not in it (``warm_up`` runs before the clock starts).
+
+        Example:
+            >>> import numpy as np
+            >>> r, predict_s, search_s = AStarPlanner("astar").plan_timed(np.zeros((4, 4), bool), (0, 0), (3, 3))
+            >>> r.expansions, predict_s < 1.0
+            (3, True)
+        """
+        grid = check_grid(grid)
+        check_cell(grid, start, "start")  # before the heuristic: a bad start must not cost a network call
+        self.warm_up()
+        t0 = time.perf_counter()
+        prepared = self.prepare(grid, goal, diagonal)
+        t1 = time.perf_counter()
+        r = prepared.plan(start)
+        return r, t1 - t0, time.perf_counter() - t1
+
+    def warm_up(self) -> None:
+        """Load whatever the planner needs before its first prediction (weights); nothing for octile planners."""
+
     def plan_many(self, grid: np.ndarray, goal: Sequence[int], starts: Sequence[Sequence[int]],
                   diagonal: Diagonal | str = Diagonal.SQUEEZE) -> list[SearchResult]:
         """Solve many starts to one goal with one heuristic computation (one network call).
@@ -141,12 +167,53 @@ class OraclePlanner(Planner):
 
 @dataclass
 class HeuristicPlanner(Planner):
-    """A* with a heuristic computed by a user function ``fn(grids, goals, diagonal) -> (N, H, W)``."""
+    """A* with a heuristic you supply: a fixed per-cell array, or a function of the tasks.
+
+    Give exactly one of:
+
+    - ``heuristic``: float (H, W) array, the same for every task (for one map and one goal, e.g. an exact
+      ``dijkstra`` or ``learned_heuristic`` result), or (N, H, W) for the N tasks of one ``solve_batch``
+      call, in order (``evaluate`` asks for blocks of tasks: give it an (H, W) array or ``fn``);
+    - ``fn(grids (N, H, W), goals (N, 2), diagonal name) -> (N, H, W)``, called on every block of tasks.
+
+    Values must be >= 0 and not NaN; ``inf`` prunes a cell. ``weight`` is the WA* weight (default 1).
+
+    Example:
+        >>> import numpy as np
+        >>> from upathfinder import dijkstra
+        >>> g = np.zeros((4, 4), dtype=bool)
+        >>> p = HeuristicPlanner("exact", heuristic=dijkstra(g, (3, 3)))
+        >>> p.plan(g, (0, 0), (3, 3)).expansions
+        3
+    """
 
     fn: Callable[[np.ndarray, np.ndarray, str], np.ndarray] | None = None
+    heuristic: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if (self.fn is None) == (self.heuristic is None):
+            raise InputError(f"HeuristicPlanner {self.name!r}: give exactly one of heuristic= (an array) "
+                             "or fn= (a function)")
+        if self.fn is not None and not callable(self.fn):
+            raise InputError(f"HeuristicPlanner {self.name!r}: fn must be callable, got {type(self.fn).__name__}")
+        if self.heuristic is not None:
+            h = self.heuristic
+            shape = h.shape if isinstance(h, np.ndarray) else ()
+            if len(shape) not in (2, 3):
+                raise InputError(f"HeuristicPlanner {self.name!r}: heuristic must be a numpy array (H, W) or "
+                                 f"(N, H, W), got {type(h).__name__} {shape}")
+            self.heuristic = check_heuristic(h, shape, f"HeuristicPlanner {self.name!r}: heuristic")
 
     def heuristics(self, grids, goals, diagonal, batch_size=32):
-        return np.asarray(self.fn(grids, goals, str(Diagonal.parse(diagonal).value)), dtype=np.float64)
+        if self.fn is not None:
+            return np.asarray(self.fn(grids, goals, str(Diagonal.parse(diagonal).value)), dtype=np.float64)
+        grids3 = grids if grids.ndim == 3 else grids[None]
+        n, hw = grids3.shape[0], grids3.shape[1:]
+        h = self.heuristic
+        if h.shape[-2:] != hw or (h.ndim == 3 and h.shape[0] != n):
+            raise InputError(f"HeuristicPlanner {self.name!r}: heuristic has shape {h.shape}, the tasks need "
+                             f"{hw} or {(n, *hw)}")
+        return np.broadcast_to(h, (n, *hw)) if h.ndim == 2 else h
 
 
 @dataclass
@@ -161,6 +228,10 @@ class LearnedPlanner(Planner):
 
     def __post_init__(self):
         self.learned = True
+
+    def warm_up(self) -> None:
+        """Load the weights now (so that the first ``plan_timed`` measures prediction, not loading)."""
+        _ = self.model
 
     @property
     def model(self):
@@ -199,6 +270,9 @@ class GuidedPlanner(Planner):
             raise InputError(f"planner {self.name!r}: a guide planner is required")
         self.bound = check_bound(self.bound)
         self.learned = bool(self.guide.learned)
+
+    def warm_up(self) -> None:
+        self.guide.warm_up()
 
     def heuristics(self, grids, goals, diagonal, batch_size=32):
         g3 = grids if grids.ndim == 3 else grids[None]

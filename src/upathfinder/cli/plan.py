@@ -16,15 +16,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     from upathfinder.planners import PLANNER_HELP
 
     p = sub.add_parser("plan", help="plan one path (or many starts to one goal) on a .map file",
-                       description="Plan a path on a Moving AI .map file and print the result. With --starts, "
-                                   "every start of the file is solved to the goal with one heuristic computation.")
+                       description="Plan a path on a Moving AI .map file and print the result: planner, "
+                                   "cost, path length, expansions, generated, and the wall time of the "
+                                   "prediction (heuristic) and search phases. --json prints one object with "
+                                   "the keys planner, found, cost (null when not found), expansions, "
+                                   "generated, predict_s, search_s, path ([[row, col], ...]). Loading "
+                                   "weights is not timed. With --starts, every start of the file is solved "
+                                   "to the goal with one heuristic computation (--json: a list).")
     p.add_argument("map", help="Moving AI .map file")
     starts = p.add_mutually_exclusive_group(required=True)
     starts.add_argument("--start", type=cell, help="start cell ROW,COL")
     starts.add_argument("--starts", metavar="FILE",
                         help="text file of start cells, one ROW,COL per line ('#' comments, blank lines ignored)")
     p.add_argument("--goal", type=cell, required=True, help="goal cell ROW,COL")
-    p.add_argument("--planner", default="astar", help=f"{PLANNER_HELP} (default astar)")
+    p.add_argument("--planner", default="astar",
+                   help=f"{PLANNER_HELP} (default astar); W, B >= 1, WEIGHTS = a shipped name or a .safetensors path")
     add_diagonal(p)
     p.add_argument("--json", action="store_true", help="print JSON to stdout (a list with --starts)")
     p.add_argument("--png", help="write a picture (with --start): expanded cells (magenta), path (green)")
@@ -92,17 +98,22 @@ def run(args: argparse.Namespace) -> int:
         print(f"{args.planner}: {len(starts)} starts to {args.goal[0]},{args.goal[1]}, one heuristic computation, "
               f"{sum(r.found for r in results)} found")
         return 0
-    result = planner.plan(grid, args.start, args.goal, diagonal=args.diagonal)
+    result, predict_s, search_s = planner.plan_timed(grid, args.start, args.goal, diagonal=args.diagonal)
     if args.png:
         from upathfinder.viz import save_search_png
 
         save_search_png(args.png, grid, result, args.start, args.goal,
                         title=f"{args.planner}: cost {result.cost:.3f}, {result.expansions} expansions")
     if args.json:
-        json.dump(result.to_json(), sys.stdout)
+        json.dump(result.to_json(args.planner, predict_s, search_s), sys.stdout)
         sys.stdout.write("\n")
+        return 0
+    timing = f"predict {predict_s:.3f} s, search {search_s:.3f} s"
+    if result.found:
+        print(f"{args.planner}: found, cost {result.cost:.6f}, {len(result.path)} cells, "
+              f"{result.expansions} expansions, {result.generated} generated; {timing}")
     else:
-        print(f"{args.planner}: {_line(result)}")
+        print(f"{args.planner}: no path ({result.expansions} expansions); {timing}")
     return 0
 
 
