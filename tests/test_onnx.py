@@ -53,7 +53,10 @@ def test_graph_interface_and_sidecar(exported):
     side = read_sidecar(path)
     meta = read_meta("upath")
     assert side["weights_name"] == meta["name"] and side["weights_sha256"] == meta["sha256"]
-    assert side["architecture"] == meta["architecture"]
+    from upathfinder.nn.model import ModelConfig
+
+    # The sidecar writes every field of the config (fields added later take their defaults in older sidecars).
+    assert side["architecture"] == ModelConfig.from_dict(meta["architecture"]).to_dict()
     assert side["input"]["name"] == "map" and side["output"]["name"] == "cf"
     import hashlib
 

@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     from upathfinder.cli.common import at_least, output_dir, suite_arg
     from upathfinder.eval.report import run_report
 
-    out = args.out or default_out(args.suite)
+    out = default_out(args.suite) if args.out is None else args.out
     output_dir(out, "--out")
     suite_arg(args.suite)
     at_least(args.per_topology, "--per-topology")

@@ -11,7 +11,6 @@ started with, and learned planners may only load the shipped weights.
 from __future__ import annotations
 
 import contextlib
-import inspect
 import threading
 import time
 from collections.abc import Sequence
@@ -227,15 +226,17 @@ def handle_plan(data: ViewData, req: dict) -> dict:
     grid, start, goal, diagonal = _task(req)
     name = req.get("planner", "astar")
     planner, lock = data.planner(name)
-    # A planner whose plan() cannot record the order still shows its expanded cells, unordered.
-    kw = {"record_order": True} if "record_order" in inspect.signature(planner.plan).parameters else {}
     with lock:
+        planner.warm_up()
         t0 = time.perf_counter()
-        result = planner.plan(grid, start, goal, diagonal=diagonal, **kw)
-        dt = time.perf_counter() - t0
-    out = result.to_json()
+        prepared = planner.prepare(grid, goal, diagonal)
+        t1 = time.perf_counter()
+        result = prepared.plan(start, record_order=True)
+        t2 = time.perf_counter()
+    out = result.to_json(name, t1 - t0, t2 - t1)
+    # A search that cannot record the order (focal) still shows its expanded cells, unordered.
     order = result.order if result.order is not None else np.argwhere(result.closed)
-    out.update(planner=name, expanded=order.tolist(), time_s=dt, ordered=result.order is not None)
+    out.update(expanded=order.tolist(), time_s=t2 - t0, ordered=result.order is not None)
     return out
 
 
