@@ -16,13 +16,15 @@ DEFAULT_BATCH_SIZES = (1, 5, 10, 50, 100, 500)
 FRONTIER_WEIGHTS = (1.1, 1.2, 1.3, 1.5, 2.0, 5.0, 10.0)
 TABLE_WEIGHTS = (2.0, 5.0, 10.0)
 #: The UPath models the paper ships (reported as missing when absent).
-EXPECTED_UPATH = ("upath-beta-figures-64", "upath-uniform-64", "upath-beta-64", "upath-beta-64-noskip",
+EXPECTED_UPATH = ("upath-beta-figures-64-asym", "upath-beta-figures-64",
+                  "upath-uniform-64", "upath-beta-64", "upath-beta-64-noskip",
                   "upath-beta-64-noskip-nomask")
 ABLATION = (("upath-beta-64", "skip connections, masked loss"),
             ("upath-beta-64-noskip", "no skip connections, masked loss"),
             ("upath-beta-64-noskip-nomask", "no skip connections, plain MSE (no mask)"))
 _DATA_LABELS = {"uniform": "Uniform", "beta": "Beta", "figures": "Fig", "salt": "Salt"}
-_MOD_LABELS = {"noskip": "no skips", "nomask": "no mask", "gate": "skip gate", "ft": "finetuned"}
+_MOD_LABELS = {"noskip": "no skips", "nomask": "no mask", "gate": "skip gate", "ft": "finetuned",
+               "asym": "asymmetric L2"}
 
 
 def _wname(w: float) -> str:
