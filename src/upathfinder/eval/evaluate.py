@@ -256,6 +256,7 @@ def evaluate(suite: Suite | str | os.PathLike, planners: Sequence[str | Planner]
 
     Example:
         >>> g = np.zeros((2, 8, 8), bool); g[:, :7, 4] = True  # a wall: A* needs more than h_oct
+        >>> from upathfinder.core.astar import astar_batch
         >>> st, go = np.array([[0, 0], [2, 1]]), np.array([[0, 7], [1, 6]])
         >>> s = Suite(g, st, go, np.array(["a", "b"]), astar_batch(g, st, go).cost)
         >>> r = evaluate(s, ["wastar:2"], workers=1, progress=False)
@@ -279,6 +280,7 @@ def run_planners(ev: Evaluator, planners: Sequence[Planner], *, batch_size: int 
 
     Example:
         >>> g = np.zeros((1, 8, 8), bool); g[0, :7, 4] = True
+        >>> from upathfinder.core.astar import astar_batch
         >>> st, go = np.array([[0, 0]]), np.array([[0, 7]])
         >>> with Evaluator(Suite(g, st, go, np.array(["a"]), astar_batch(g, st, go).cost), workers=1,
         ...                show_progress=False) as ev:

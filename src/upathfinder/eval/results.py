@@ -155,6 +155,9 @@ class EvalResult:
 
         Example:
             >>> g = np.zeros((1, 8, 8), bool); g[0, :7, 4] = True  # a wall: A* needs more than h_oct
+            >>> from upathfinder.core.astar import astar_batch
+            >>> from upathfinder.eval.evaluate import evaluate
+            >>> from upathfinder.io.suite import Suite
             >>> st, go = np.array([[0, 0]]), np.array([[0, 7]])
             >>> s = Suite(g, st, go, np.array(["a"]), astar_batch(g, st, go).cost)
             >>> evaluate(s, ["astar"], workers=1, progress=False).ratios("astar")[0].tolist()
@@ -184,6 +187,9 @@ class EvalResult:
 
         Example:
             >>> g = np.zeros((1, 8, 8), bool); g[0, :7, 4] = True  # a wall: A* needs more than h_oct
+            >>> from upathfinder.core.astar import astar_batch
+            >>> from upathfinder.eval.evaluate import evaluate
+            >>> from upathfinder.io.suite import Suite
             >>> st, go = np.array([[0, 0]]), np.array([[0, 7]])
             >>> s = Suite(g, st, go, np.array(["a"]), astar_batch(g, st, go).cost)
             >>> j = evaluate(s, ["wastar:2"], workers=1, progress=False).to_json()
@@ -252,6 +258,9 @@ class EvalResult:
 
         Example:
             >>> g = np.zeros((1, 8, 8), bool); g[0, :7, 4] = True  # a wall: A* needs more than h_oct
+            >>> from upathfinder.core.astar import astar_batch
+            >>> from upathfinder.eval.evaluate import evaluate
+            >>> from upathfinder.io.suite import Suite
             >>> st, go = np.array([[0, 0]]), np.array([[0, 7]])
             >>> s = Suite(g, st, go, np.array(["a"]), astar_batch(g, st, go).cost)
             >>> evaluate(s, ["astar"], workers=1, progress=False).table().splitlines()[3].split()[:3]
