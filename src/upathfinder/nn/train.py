@@ -41,6 +41,7 @@ import hashlib
 import json
 import math
 import os
+import shutil
 import sys
 import time
 from dataclasses import fields, replace
@@ -125,6 +126,7 @@ def train(cfg: TrainConfig) -> dict:
     if cfg.bf16 is None:  # auto: record what was used, so the config and the checkpoint say it
         cfg = replace(cfg, bf16=cfg.resolved_bf16(device))
     stopper = _GracefulStop().__enter__()
+    created = False  # set once this run made OUT: a failure before its first checkpoint removes it again
     try:
         if cfg.batch_size % dd.world:
             raise InputError(f"batch_size={cfg.batch_size} is not divisible by the world size {dd.world}")
@@ -152,6 +154,7 @@ def train(cfg: TrainConfig) -> dict:
         if cfg.threads is not None:
             torch.set_num_threads(int(cfg.threads))
         if dd.main:
+            created = not out.exists()
             out.mkdir(parents=True, exist_ok=True)
         dd.barrier()
 
@@ -400,6 +403,10 @@ def train(cfg: TrainConfig) -> dict:
                  f"weights in {out}")
         dd.barrier()
         return summary
+    except BaseException:
+        if created and not (out / CHECKPOINT).exists():
+            shutil.rmtree(out, ignore_errors=True)  # no half-filled folder from a run that never checkpointed
+        raise
     finally:
         stopper.__exit__(None, None, None)
         dd.close()
