@@ -24,6 +24,14 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()}"
 
 
+def load_average() -> str:
+    """The 1-minute load average, as printed in /proc/loadavg ("?" where there is none)."""
+    try:
+        return Path("/proc/loadavg").read_text().split()[0]
+    except OSError:
+        return "?"
+
+
 def stamp() -> str:
     return f"Machine: {machine()}. Date: {datetime.date.today().isoformat()}."
 

@@ -32,18 +32,11 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import demote, machine, write_section  # noqa: E402
+from _report import demote, load_average, machine, write_section  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BATCHES = (1, 8, 32, 128)
 SIZES = (64, 128)
-
-
-def _load() -> str:
-    try:
-        return open("/proc/loadavg").read().split()[0]
-    except OSError:
-        return "?"
 
 
 def _flags() -> str:
@@ -126,7 +119,7 @@ def measure(model, backends: list[str], threads: list[int], rounds: int, sizes=S
                 if cpu_has_native_bf16():
                     peak["bf16"] = peak_gflops(torch.bfloat16)
                 print(f"threads {t} {s}x{s} batch {batch:3d}: "
-                      + "  ".join(f"{b} {m:7.2f}" for b, m in med.items()) + f"  (load {_load()})", flush=True)
+                      + "  ".join(f"{b} {m:7.2f}" for b, m in med.items()) + f"  (load {load_average()})", flush=True)
                 yield t, s, batch, med, peak
 
 
@@ -198,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
         + (["onnxruntime"] if onnxruntime_available() else [])
     weights = a.weights or ["upath"]
     paper = ModelConfig(skips=True).to_dict()  # the UPath paper network: TransPath's backbone + long skips
-    load0, t_start = _load(), time.perf_counter()
+    load0, t_start = load_average(), time.perf_counter()
     lines = [f"## Inference backends: `predict_cf` on {cpu_kind()} CPUs", "",
              "Command: `" + " ".join(["python benchmarks/bench_infer.py",
                                       *(argv if argv is not None else sys.argv[1:])]) + "`", "",
@@ -236,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(f"| {t} | {s}x{s} | {batch} | " + " | ".join(f"{med[b]:.2f}" for b in backends) + " | "
                         + " | ".join(f"{med['torch'] / med[b]:.2f}" for b in backends[1:]) + " |")
             write(head + rows, f"Partial: {len(rows)} of {len(threads) * len(sizes) * len(batches)} settings "
-                  f"measured so far (load average now {_load()}).")
+                  f"measured so far (load average now {load_average()}).")
         floor = ["", "Compute floor (FLOPs per sample over the best measured matmul peak at that thread "
                  "count; the network cannot run faster than this even with perfect kernels):", "",
                  "| threads | precision | peak GFLOP/s | map | GFLOP/sample | floor ms/sample |",
@@ -269,8 +262,8 @@ def main(argv: list[str] | None = None) -> int:
         for bf16, cl in ((False, False), (False, True), (True, True)):
             sps, n = time_train(a.train_seconds, bf16, cl)
             lines.append(f"| {'bf16 autocast' if bf16 else 'fp32'} | {'channels_last' if cl else 'contiguous'} | "
-                         f"64 | {sps:.2f} | {n} | {_load()} |")
-    lines += ["", f"1-minute load average {load0} -> {_load()} during the run "
+                         f"64 | {sps:.2f} | {n} | {load_average()} |")
+    lines += ["", f"1-minute load average {load0} -> {load_average()} during the run "
               f"({time.perf_counter() - t_start:.0f} s)."]
     text = "\n".join(lines)
     print(text)

@@ -26,29 +26,17 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import demote, stamp, write_section  # noqa: E402
+from _report import demote, load_average, stamp, write_section  # noqa: E402
 
 BASE = dict(bf16=None, threads=2, batch=64, channels_last=False, worker=False, hidden=64, octile=False,
             compile=False)
 
 
-def _load() -> str:
-    try:
-        return open("/proc/loadavg").read().split()[0]
-    except OSError:
-        return "?"
-
-
 def _flags() -> str:
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("flags"):
-                fl = set(line.split(":", 1)[1].split())
-                keep = [f for f in ("avx2", "avx512f", "avx512_bf16", "amx_bf16", "amx_tile") if f in fl]
-                return " ".join(keep) or "no AVX2"
-    except OSError:
-        pass
-    return "unknown"
+    from upathfinder.nn.backends import _cpu_flags
+
+    fl = _cpu_flags()
+    return " ".join(f for f in ("avx2", "avx512f", "avx512_bf16", "amx_bf16", "amx_tile") if f in fl) or "no AVX2"
 
 
 class _Setting:
@@ -127,12 +115,12 @@ def main() -> int:
                  _Setting("hidden 32", hidden=32), _Setting("octile plane", octile=True)]
     if a.compile:
         settings.append(_Setting("torch.compile", compile=True))
-    load0 = _load()
+    load0 = load_average()
     for r in range(a.rounds):
         for s in settings:
             s.run(a.steps)
             print(f"round {r + 1}/{a.rounds}  {s.label:70s} {s.samples[-1]:7.1f} samples/s", flush=True)
-    load1 = _load()
+    load1 = load_average()
     base = statistics.median(settings[0].samples)
     lines = ["# Training throughput (`benchmarks/bench_train.py`)", "",
              f"{stamp()} CPU flags: {_flags()}. Load average {load0} at the start, {load1} at the end "
