@@ -124,7 +124,8 @@ def main() -> int:
     base = statistics.median(settings[0].samples)
     lines = ["# Training throughput (`benchmarks/bench_train.py`)", "",
              f"{stamp()} CPU flags: {_flags()}. Load average {load0} at the start, {load1} at the end "
-             f"(other jobs were running: compare the ratios, not the absolute figures). {a.rounds} interleaved "
+             f"(the benchmark alone keeps about 2 busy; more means other jobs shared the CPU, and then only the "
+             f"ratios compare). {a.rounds} interleaved "
              f"rounds of {a.steps} timed steps per setting; median samples/s over rounds.", "",
              "| setting (one change from the base) | samples/s | vs base |", "|---|---|---|"]
     for s in settings:

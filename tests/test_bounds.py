@@ -158,6 +158,9 @@ def test_batches_equal_single_searches():
 @pytest.mark.parametrize("call, msg", [
     (lambda g, h: focal_search(g, (0, 0), (3, 3), h, bound=0.9), "bound must be a finite number >= 1"),
     (lambda g, h: focal_search(g, (0, 0), (3, 3), h, bound="x"), "bound must be a number"),
+    # the rule of WA* weights: a string or a bool is a mistake even where float() would take it
+    (lambda g, h: focal_search(g, (0, 0), (3, 3), h, bound="1.05"), "bound must be a number, got '1.05'"),
+    (lambda g, h: bounded_astar(g, (0, 0), (3, 3), h, bound=True), "bound must be a number, got True"),
     (lambda g, h: focal_search(g, (0, 0), (3, 3), h, bound=1.1, key="f"), "unknown focal key 'f'"),
     (lambda g, h: focal_search(g, (0, 0), (3, 3), h[:2], bound=1.1), "heuristic has shape (2, 4)"),
     (lambda g, h: bounded_astar(g, (0, 0), (3, 3), -h, bound=1.1), "negative value"),

@@ -169,3 +169,61 @@ def test_asym_loss_penalises_an_overestimating_h_more():
     high = cf_loss(torch.tensor([[0.6, 0.5]]), t, m, "l2-asym")  # cf > cf*: only more expansions
     assert torch.isclose(low, torch.tensor(4 * 0.01 / 5)) and torch.isclose(high, torch.tensor(0.01 / 2))
     assert torch.equal(cf_loss(t, t, m, "l2-asym"), torch.tensor(0.0))
+
+
+def _expectile(t: np.ndarray, tau: float) -> float:
+    """The tau-expectile of ``t`` by bisection on its first-order condition (independent of cf_loss)."""
+    lo, hi = float(t.min()), float(t.max())
+    for _ in range(80):
+        p = 0.5 * (lo + hi)
+        g = tau * np.clip(t - p, 0, None).sum() - (1 - tau) * np.clip(p - t, 0, None).sum()
+        lo, hi = (p, hi) if g > 0 else (lo, p)
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize("w", [1.0, 4.0, 19.0])
+def test_asym_loss_gradient_vanishes_at_the_expectile(w):
+    # Gradient descent sees the weights' sum as a constant (it only jumps where a cell's error changes sign),
+    # so a prediction settles where the gradient changes sign: the w / (1 + w) expectile of the targets.
+    t = torch.tensor(np.random.default_rng(1).uniform(0.2, 1.0, size=(1, 64)), dtype=torch.float32)
+    m = torch.ones_like(t)
+    e = _expectile(t.numpy()[0].astype(np.float64), w / (1 + w))
+
+    def grad(p: float) -> float:
+        x = torch.full_like(t, p, requires_grad=True)
+        cf_loss(x, t, m, "l2-asym", asym_weight=w).backward()
+        return float(x.grad.sum())
+
+    assert grad(e - 0.01) < 0 < grad(e + 0.01)
+    assert abs(grad(e)) < 1e-4
+    if w == 1.0:
+        assert np.isclose(e, float(t.mean()), atol=1e-6)
+    elif w > 4:
+        assert e > _expectile(t.numpy()[0].astype(np.float64), 0.8)  # more weight, more admissible
+
+
+def test_asym_weight_reaches_the_loss_and_old_configs_keep_their_defaults(tmp_path):
+    a = T.train(T.TrainConfig(out=str(tmp_path / "a"), loss="l2-asym", **dict(TINY, max_steps=3)))
+    b = T.train(T.TrainConfig(out=str(tmp_path / "b"), loss="l2-asym", asym_weight=16.0, **dict(TINY, max_steps=3)))
+    assert a["weights_sha256"] != b["weights_sha256"]
+    old = T.TrainConfig(out="x").to_dict()
+    for k in ("asym_weight", "probe_tasks"):
+        old.pop(k)
+    legacy = T.TrainConfig.from_dict(old)
+    assert legacy.asym_weight == 4.0 and legacy.probe_tasks == "first"
+    assert T.TrainConfig(out="x").probe_tasks == "last"
+    with pytest.raises(InputError, match="asym_weight"):
+        T.TrainConfig(out="x", asym_weight=0.0)
+
+
+def test_probe_tasks_last_plans_the_tail_of_each_topology(tmp_path):
+    from upathfinder.io.suite import save_suite
+    from upathfinder.nn.probe import make_probe
+
+    s = _probe_suite(n=6)
+    s = Suite(s.maps, s.starts, s.goals, np.array(["a"] * 3 + ["b"] * 3), s.cost)
+    save_suite(s, tmp_path / "p.npz")
+    c = dict(probe_suite=str(tmp_path / "p.npz"), probe_per_topology=1, out="x")
+    last = make_probe(T.TrainConfig(**c)).suite
+    first = make_probe(T.TrainConfig(probe_tasks="first", **c)).suite
+    assert last.cost.tolist() == [s.cost[2], s.cost[5]] and first.cost.tolist() == [s.cost[0], s.cost[3]]

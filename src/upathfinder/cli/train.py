@@ -51,7 +51,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--no-mask", action="store_true", help="ablation: plain MSE over all cells")
     m.add_argument("--loss", choices=["l2", "l2+inv-cf", "l2-asym"],
                    help="l2 (default, the paper's) | l2+inv-cf: half weighted by 1/max(cf*, 0.05) | l2-asym: "
-                        "under-predicted cf (h too high) weighs 4x")
+                        "under-predicted cf (h too high) weighs --asym-weight times more")
+    m.add_argument("--asym-weight", type=float, help="weight of an under-predicted cf in l2-asym (default 4)")
     m.add_argument("--octile-plane", action="store_true",
                    help="extra input plane: octile distance to the goal (computed inside the net)")
     m.add_argument("--ema-decay", type=float,
@@ -84,6 +85,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="planning-metric tasks at each validation (default 32, 0 = off)")
     r.add_argument("--probe-suite", help="planning probe at every validation on this suite (e.g. upf64)")
     r.add_argument("--probe-per-topology", type=int, help="probe tasks per topology (default 20)")
+    r.add_argument("--probe-tasks", choices=["first", "last"],
+                   help="which tasks of each topology the probe plans: last (default; disjoint from the reports' "
+                        "first-N slices) or first")
     r.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
     p.set_defaults(func=run)
 

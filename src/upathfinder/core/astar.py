@@ -14,7 +14,7 @@ from upathfinder.core.grid import Diagonal, check_cell, check_grid, diagonal_cod
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
 
-__all__ = ["astar", "astar_batch", "BatchResult", "check_batch", "check_heuristic", "check_weight"]
+__all__ = ["astar", "astar_batch", "BatchResult", "check_batch", "check_factor", "check_heuristic", "check_weight"]
 
 _local = threading.local()
 _NO_ORDER = np.empty(0, dtype=np.int64)
@@ -45,6 +45,30 @@ def _key_bits(grids: np.ndarray) -> int:
     return bits
 
 
+def check_factor(value: object, name: str, meaning: str) -> float:
+    """Validate a factor >= 1 of the cost or the heuristic (a WA* weight, a suboptimality bound): a finite real
+    number, not a bool or a string (``float("2")`` and ``float(True)`` would pass silently).
+
+    Args:
+        value: the number given.
+        name: its name in the message (``weight``, ``bound``).
+        meaning: what 1 means, for the message (``1 = A*``).
+
+    Example:
+        >>> check_factor(1.5, "bound", "1 = optimal")
+        1.5
+    """
+    if isinstance(value, bool | np.bool_ | str | bytes):
+        raise InputError(f"{name} must be a number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v) or v < 1:
+        raise InputError(f"{name} must be a finite number >= 1 ({meaning}), got {value!r}")
+    return v
+
+
 def check_weight(weight: float) -> float:
     """Validate a WA* weight: a finite number >= 1 (f = g + w·h; 1 = A*); not a bool or a string.
 
@@ -56,15 +80,7 @@ def check_weight(weight: float) -> float:
         >>> check_weight(2.5)
         2.5
     """
-    if isinstance(weight, bool | np.bool_ | str | bytes):
-        raise InputError(f"weight must be a number, got {weight!r}")  # float("2") and float(True) would pass
-    try:
-        w = float(weight)
-    except (TypeError, ValueError):
-        raise InputError(f"weight must be a number, got {weight!r}") from None
-    if not math.isfinite(w) or w < 1:
-        raise InputError(f"weight must be a finite number >= 1 (1 = A*), got {weight!r}")
-    return w
+    return check_factor(weight, "weight", "1 = A*")
 
 
 def check_heuristic(heuristic: object, shape: tuple[int, ...], name: str = "heuristic") -> np.ndarray:

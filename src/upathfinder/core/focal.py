@@ -22,7 +22,6 @@ goal is popped (start counted, goal not, re-expansions counted); generated = pus
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -35,6 +34,7 @@ from upathfinder.core.astar import (
     astar,
     astar_batch,
     check_batch,
+    check_factor,
     check_heuristic,
 )
 from upathfinder.core.grid import Diagonal, check_cell, check_grid, diagonal_code, octile_batch
@@ -49,19 +49,13 @@ FOCAL_KEYS = ("h", "gh")
 
 
 def check_bound(bound: object) -> float:
-    """Validate a suboptimality bound: a finite number >= 1 (1 = optimal).
+    """Validate a suboptimality bound: a finite number >= 1 (1 = optimal), by the rule of WA* weights.
 
     Example:
-        >>> check_bound("1.05")
+        >>> check_bound(1.05)
         1.05
     """
-    try:
-        b = float(bound)
-    except (TypeError, ValueError):
-        raise InputError(f"bound must be a number >= 1, got {bound!r}") from None
-    if not math.isfinite(b) or b < 1.0:
-        raise InputError(f"bound must be a finite number >= 1, got {bound!r}")
-    return b
+    return check_factor(bound, "bound", "1 = optimal")
 
 
 def _key_mode(key: str) -> int:

@@ -176,8 +176,8 @@ class Suite:
                      self.diagonal, self.seed, self.generator_version)
 
     def select(self, per_topology: int | None = None,
-               topologies: list[str] | tuple[str, ...] | None = None) -> Suite:
-        """The first ``per_topology`` tasks of each (selected) topology, in file order.
+               topologies: list[str] | tuple[str, ...] | None = None, from_end: bool = False) -> Suite:
+        """The first (``from_end``: the last) ``per_topology`` tasks of each (selected) topology, in file order.
 
         Raises:
             InputError: a requested topology is not in the suite (the message lists those present).
@@ -187,6 +187,9 @@ class Suite:
             ...           np.array(["a", "a", "b", "b"]), np.full(4, 2 ** 0.5))
             >>> s.select(per_topology=1).topology.tolist()
             ['a', 'b']
+            >>> s.cost[:] = [1, 2, 3, 4]
+            >>> s.select(per_topology=1).cost.tolist(), s.select(per_topology=1, from_end=True).cost.tolist()
+            ([1.0, 3.0], [2.0, 4.0])
         """
         present = self.topologies
         wanted = present if topologies is None else tuple(topologies)
@@ -198,7 +201,10 @@ class Suite:
         keep = np.zeros(len(self), dtype=bool)
         for t in wanted:
             idx = np.flatnonzero(self.topology == t)
-            keep[idx[:per_topology]] = True
+            if per_topology is None:
+                keep[idx] = True
+            else:
+                keep[idx[-per_topology:] if from_end else idx[:per_topology]] = True
         return self.subset(np.flatnonzero(keep))
 
     def arrays(self) -> dict[str, np.ndarray]:

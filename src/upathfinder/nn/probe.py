@@ -98,7 +98,8 @@ def make_probe(cfg):
     from upathfinder.eval.evaluate import resolve_suite
     from upathfinder.nn.probe import PlanningProbe
 
-    suite, _ = resolve_suite(cfg.probe_suite, per_topology=cfg.probe_per_topology)
+    suite, _ = resolve_suite(cfg.probe_suite)
+    suite = suite.select(per_topology=cfg.probe_per_topology, from_end=cfg.probe_tasks == "last")
     if suite.maps.shape[1:] != (cfg.size, cfg.size):
         shape = f"{suite.maps.shape[1]}x{suite.maps.shape[2]}"
         print(f"[train] planning probe on {shape} maps (training size {cfg.size})", file=sys.stderr)

@@ -15,7 +15,7 @@ __all__ = ["TrainConfig", "default_lr", "RUN_CONTROL_FIELDS", "PRECISION_FIELDS"
 
 #: Fields that may differ between a run and its resumption (they do not change what is computed).
 RUN_CONTROL_FIELDS = frozenset({"out", "resume", "device", "num_workers", "checkpoint_every_s", "progress",
-                                "channels_last", "threads", "probe_suite", "probe_per_topology",
+                                "channels_last", "threads", "probe_suite", "probe_per_topology", "probe_tasks",
                                 "time_budget_s", "budget_mode", "log_every_steps"})
 #: Fields that change the arithmetic but not the recipe: a resumed run may change them (a CPU without native
 #: bf16 would run a bf16 recipe ~12x slower); the log records the change, and bit-exact resume ends there.
@@ -62,8 +62,10 @@ class TrainConfig:
     no_mask: bool = _h("ablation: plain MSE over all cells instead of the masked L2", False)
     loss: str = _h("'l2' (the paper's masked L2) | 'l2+inv-cf': half that, half an L2 weighted by 1 / max(cf*, "
                    "0.05) over reachable cells (A*'s expansions follow the relative error of h = h_oct / cf) "
-                   "| 'l2-asym': cells where cf < cf* (h overestimates: suboptimal paths) weigh 4x",
+                   "| 'l2-asym': cells where cf < cf* (h overestimates: suboptimal paths) weigh asym_weight times more",
                    "l2")
+    asym_weight: float = _h("weight of an under-predicted cf in the 'l2-asym' loss (gradient descent "
+                            "settles at the w / (1 + w) expectile of cf*)", 4.0)
     octile_plane: bool = _h("extra input plane: octile distance to the goal / max(H, W), computed in the net", False)
     ema_decay: float = _h("exponential moving average of the weights (0 = off); validation, the planning probe "
                           "and the saved weights use the average", 0.0)
@@ -76,7 +78,10 @@ class TrainConfig:
                              None)
     probe_suite: str | None = _h("planning probe at every validation: a suite name or file (e.g. upf64); None = off",
                                  None)
-    probe_per_topology: int = _h("tasks per topology of the probe suite (its first N)", 20)
+    probe_per_topology: int = _h("tasks per topology of the probe suite", 20)
+    probe_tasks: str = _h("'last': the last probe_per_topology tasks of each topology, disjoint from the first-N "
+                          "slices the reports evaluate (so choosing a checkpoint does not look at them); 'first': "
+                          "the first N (runs written before this field)", "last")
     channels_last: bool | None = _h("channels_last memory format; None = auto (CUDA: on; CPU: off, measured "
                                     "slower for training on AVX2 CPUs)", None)
     device: str = _h("cpu | cuda | cuda:N | auto", "auto")
@@ -121,6 +126,10 @@ class TrainConfig:
             raise InputError(f"TrainConfig: ema_decay={self.ema_decay} must be in [0, 1)")
         if self.threads is not None and self.threads < 1:
             raise InputError(f"TrainConfig: threads={self.threads} must be >= 1")
+        if self.probe_tasks not in ("first", "last"):
+            raise InputError(f"TrainConfig: probe_tasks={self.probe_tasks!r} (use first or last)")
+        if not self.asym_weight > 0:
+            raise InputError(f"TrainConfig: asym_weight={self.asym_weight} must be > 0")
         if self.probe_per_topology < 1:
             raise InputError(f"TrainConfig: probe_per_topology={self.probe_per_topology} must be >= 1")
         self.model_config()  # fail early on a bad architecture
@@ -174,7 +183,8 @@ class TrainConfig:
         unknown = sorted(set(d) - names)
         if unknown:
             raise InputError(f"TrainConfig: unknown key(s) {unknown}")
-        return cls(**d)
+        # Runs written before probe_tasks existed probed the first N tasks; keep their curves comparable.
+        return cls(**{"probe_tasks": "first", **d})
 
 
 def default_lr(batch_size: int) -> float:

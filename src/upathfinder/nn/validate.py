@@ -38,10 +38,12 @@ def masked_l2(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor,
 
 
 def cf_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, kind: str = "l2",
-            no_mask: bool = False) -> torch.Tensor:
+            no_mask: bool = False, asym_weight: float = ASYM_WEIGHT) -> torch.Tensor:
     """The training loss: ``"l2"`` = :func:`masked_l2`; ``"l2+inv-cf"`` = half that plus half an L2 weighted by
     ``1 / max(cf*, 0.05)`` over the reachable cells of the mask (normalised by the weights' sum); ``"l2-asym"`` =
-    the masked L2 with weight :data:`ASYM_WEIGHT` where ``cf < cf*`` (normalised by the weights' sum).
+    the masked L2 with weight ``asym_weight`` (default :data:`ASYM_WEIGHT`) where ``cf < cf*``, normalised by the
+    weights' sum: gradient descent settles at the ``w / (1 + w)`` expectile of cf* rather than the mean, i.e. a
+    heuristic that errs on the admissible side.
 
     A* expands a cell when h underestimates; the error of h = h_oct / cf relative to h* is (cf* - cf) / cf,
     so the same absolute cf error costs more where cf* is small (behind walls). Unreachable free cells
@@ -51,10 +53,12 @@ def cf_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, kind: 
         >>> p = torch.tensor([[0.5, 0.5]]); t = torch.tensor([[1.0, 0.1]]); m = torch.ones(1, 2)
         >>> round(float(cf_loss(p, t, m)), 4), round(float(cf_loss(p, t, m, "l2+inv-cf")), 4)
         (0.205, 0.1866)
+        >>> round(float(cf_loss(p, t, m, "l2-asym", asym_weight=1.0)), 4)  # weight 1 = the plain L2
+        0.205
     """
     if kind == "l2-asym":
         d = pred.float() - target.float()
-        w = (mask.float() if not no_mask else torch.ones_like(d)) * torch.where(d < 0, ASYM_WEIGHT, 1.0)
+        w = (mask.float() if not no_mask else torch.ones_like(d)) * torch.where(d < 0, float(asym_weight), 1.0)
         return (w * d * d).sum() / w.sum().clamp_min(1e-12)
     base = masked_l2(pred, target, mask, no_mask)
     if kind == "l2":

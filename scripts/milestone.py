@@ -1,0 +1,60 @@
+"""Issue 9's milestone check: weights against the WA* frontier on UPF-64, first 200 tasks of each topology.
+
+For each weights file (a shipped name or a path), plans the 2,000 tasks with h = h_oct / max(cf, 1e-9) and prints
+optimal found, cost ratio and expansions ratio beside the WA* curve (w = 1.1 ... 10) interpolated at that expansions
+ratio: "above" means more optimal paths and a lower cost ratio there (the report's verdict). The per-topology slice
+and the frontier are the report's; the training probe uses the *last* tasks of each topology, so choosing a
+checkpoint does not look at these.
+
+Usage::
+
+    python scripts/milestone.py upath training/RUN/best-plan [--per-topology 200] [--json OUT.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("weights", nargs="+", help="shipped weights names or paths")
+    ap.add_argument("--suite", default="upf64")
+    ap.add_argument("--per-topology", type=int, default=200)
+    ap.add_argument("--batch-size", type=int, default=32)
+    ap.add_argument("--json", help="also write the rows here")
+    a = ap.parse_args()
+
+    from upathfinder.eval.evaluate import resolve_suite
+    from upathfinder.nn.infer import predict_cf
+    from upathfinder.nn.probe import PlanningProbe
+    from upathfinder.nn.weights import read_meta
+
+    suite, where = resolve_suite(a.suite, per_topology=a.per_topology)
+    probe = PlanningProbe(suite)
+    rows = []
+    print(f"{where}: {len(suite)} tasks, {int(probe.kept.sum())} kept; inference backend auto (as the report)")
+    print(f"{'weights':58s} {'opt %':>6s} {'cost %':>8s} {'exp %':>6s} | {'WA* opt':>7s} {'WA* cost':>8s}  verdict")
+    for w in a.weights:
+        cf = predict_cf(w, suite.maps, suite.goals, batch_size=a.batch_size, device="cpu", backend="auto")
+        r = probe(cf)
+        y, c = r["wastar_optimal_found"], r["wastar_cost_ratio"]
+        verdict = ("above" if r["above"] else "outside the curve" if y is None else
+                   "above on cost only" if r["above_cost"] else "above on optimal only" if r["above_optimal"]
+                   else "below")
+        print(f"{w:58s} {100 * r['optimal_found']:6.1f} {100 * r['cost_ratio_mean']:8.2f} "
+              f"{100 * r['exp_ratio_mean']:6.1f} | {'-' if y is None else f'{100 * y:7.1f}'} "
+              f"{'-' if c is None else f'{100 * c:8.2f}'}  {verdict}", flush=True)
+        rows.append({"weights": w, "samples_seen": read_meta(w).get("samples_seen"), **r, "verdict": verdict})
+    if a.json:
+        from upathfinder.io.atomic import atomic_write_text
+
+        atomic_write_text(a.json, json.dumps({"suite": where, "per_topology": a.per_topology, "rows": rows},
+                                             indent=1, default=float) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
