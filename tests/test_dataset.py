@@ -105,3 +105,15 @@ def test_torch_wrappers_and_workers():
         assert all(torch.equal(u, v) for u, v in zip(a, b, strict=True))
     x, y, m = ItemDataset(base)[batches[0][1]]
     assert torch.equal(x, seq[0][0][1]) and y.shape == (16, 16)
+
+
+def test_mixed_generators_take_turns_and_match_their_single_datasets():
+    names = ("uniform", "beta", "beta-figures")
+    mix = LabelledDataset(",".join(names), 16, n=9, seed=4)
+    x, y, m = mix.get_batch(range(9))
+    for i in range(9):
+        xi, yi, mi = LabelledDataset(names[i % 3], 16, n=9, seed=4)[i]
+        assert np.array_equal(x[i], xi) and np.array_equal(y[i], yi) and np.array_equal(m[i], mi)
+    assert LabelledDataset("training", 16, n=1, seed=0).names == ("uniform", "beta", "figures", "beta-figures")
+    with pytest.raises(InputError, match="unknown map generator 'betta'"):
+        LabelledDataset("uniform,betta", 16, n=1, seed=0)

@@ -227,3 +227,8 @@ def test_probe_tasks_last_plans_the_tail_of_each_topology(tmp_path):
     last = make_probe(T.TrainConfig(**c)).suite
     first = make_probe(T.TrainConfig(probe_tasks="first", **c)).suite
     assert last.cost.tolist() == [s.cost[2], s.cost[5]] and first.cost.tolist() == [s.cost[0], s.cost[3]]
+
+
+def test_unknown_training_generator_fails_at_the_config():
+    with pytest.raises(InputError, match="unknown map generator 'nope'"):
+        T.TrainConfig(out="x", data="beta,nope")

@@ -103,11 +103,14 @@ def make_input(grids: np.ndarray, goals: np.ndarray) -> np.ndarray:
 
 
 class LabelledDataset:
-    """``n`` labelled samples of one generator at one size; item ``i`` depends only on (generator, size, seed,
-    i).
+    """``n`` labelled samples of one generator (or a mix) at one size; item ``i`` depends only on (generator,
+    size, seed, i).
 
     Args:
-        generator: a name of ``upathfinder.maps.registry`` (e.g. ``"beta-figures"``).
+        generator: a name of ``upathfinder.maps.registry`` (e.g. ``"beta-figures"``), or a comma list of names
+            (``"uniform,beta,beta-figures"``; ``"training"`` = the four training generators): item ``i`` is drawn
+            by the ``i % k``-th of the ``k`` names, so every name gets the same share and a one-name dataset is
+            unchanged.
         size: map side.
         n: number of items.
         seed: base seed (see the module docstring for the per-item rule and :func:`val_seed`).
@@ -117,12 +120,18 @@ class LabelledDataset:
         >>> xb, yb, mb = ds.get_batch([0, 5])
         >>> xb.shape, bool((xb[1] == ds[5][0]).all())
         ((2, 2, 16, 16), True)
+        >>> mix = LabelledDataset("uniform,beta", 16, n=4, seed=3)
+        >>> [mix.generator_of(i) for i in range(4)]
+        ['uniform', 'beta', 'uniform', 'beta']
     """
 
     def __init__(self, generator: str, size: int, n: int, seed: int):
         if int(n) < 0 or int(size) < 2:
             raise InputError(f"LabelledDataset: bad n={n} or size={size}")
+        from upathfinder.maps.registry import parse_names
+
         self.generator = str(generator)
+        self.names = parse_names(self.generator)
         self.size = int(size)
         self.n = int(n)
         self.seed = int(seed)
@@ -138,12 +147,16 @@ class LabelledDataset:
         # The generator function is re-resolved in each worker process (cheap; avoids pickling numba objects).
         return {**self.__dict__, "_fn": None}
 
-    def _gen(self):
+    def generator_of(self, i: int) -> str:
+        """The generator name that draws item ``i``."""
+        return self.names[int(i) % len(self.names)]
+
+    def _gen(self, i: int):
         if self._fn is None:
             from upathfinder.maps.registry import get_generator
 
-            self._fn = get_generator(self.generator)
-        return self._fn
+            self._fn = [get_generator(name) for name in self.names]
+        return self._fn[int(i) % len(self._fn)]
 
     def _check_index(self, i: int) -> int:
         i = int(i)
@@ -152,14 +165,14 @@ class LabelledDataset:
         return i
 
     def _draw(self, rng: np.random.Generator, i: int, tries: int) -> tuple[np.ndarray, tuple[int, int]]:
-        gen = self._gen()
+        gen = self._gen(i)
         for _ in range(tries):
             grid = np.asarray(gen(self.size, rng), dtype=bool)
             free = np.flatnonzero(~grid.ravel())
             if free.size >= 2:
                 k = int(free[rng.integers(free.size)])
                 return grid, (k // self.size, k % self.size)
-        raise InputError(f"generator {self.generator!r} (size {self.size}, seed {self.seed}, item {i}): "
+        raise InputError(f"generator {self.generator_of(i)!r} (size {self.size}, seed {self.seed}, item {i}): "
                          f"no usable map with a free goal cell in {MAX_TRIES} tries")
 
     def _item_serial(self, rng: np.random.Generator, i: int, grid, goal, tries_left: int):
@@ -170,7 +183,7 @@ class LabelledDataset:
             if (mask & (cf > 0)).any():
                 return grid, goal, cf, mask
             if tries_left <= 0:
-                raise InputError(f"generator {self.generator!r} (size {self.size}, seed {self.seed}, "
+                raise InputError(f"generator {self.generator_of(i)!r} (size {self.size}, seed {self.seed}, "
                                  f"item {i}): goal component has < 2 cells in {MAX_TRIES} tries")
             grid, goal = self._draw(rng, i, 1)
             tries_left -= 1

@@ -28,7 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        argument_default=argparse.SUPPRESS)
     d = p.add_argument_group("data")
-    d.add_argument("--data", help="map generator (default beta-figures)")
+    d.add_argument("--data", help="map generator, or a comma list mixed in equal shares, e.g. "
+                                  "uniform,beta,beta-figures (default beta-figures)")
     d.add_argument("--size", type=int, help="map side (default 64)")
     d.add_argument("--samples", type=int, help="distinct training items per epoch (default 512000)")
     d.add_argument("--val-samples", type=int, help="validation items (default 1024)")

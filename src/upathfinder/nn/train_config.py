@@ -40,7 +40,9 @@ class TrainConfig:
 
     out: str = _h("output directory (config.json, metrics.jsonl, checkpoint.pt, best/last weights)",
                   "runs/upath")
-    data: str = _h("map generator of the training and validation data (upathfinder.maps.registry)", "beta-figures")
+    data: str = _h("map generator of the training and validation data (upathfinder.maps.registry), or a comma "
+                   "list mixed in equal shares (item i from the i % k-th name; 'training' = all four)",
+                   "beta-figures")
     size: int = _h("map side in cells", 64)
     samples: int = _h("distinct training items (one epoch)", 512_000)
     val_samples: int = _h("validation items (disjoint seed: seed + 1_000_003)", 1024)
@@ -120,6 +122,9 @@ class TrainConfig:
             raise InputError(f"TrainConfig: max_steps={self.max_steps} must be >= 1")
         if self.time_budget_s is not None and not self.time_budget_s > 0:
             raise InputError(f"TrainConfig: time_budget_s={self.time_budget_s} must be > 0")
+        from upathfinder.maps.registry import parse_names
+
+        parse_names(self.data)  # an unknown generator fails here, not after the set-up
         if self.loss not in LOSSES:
             raise InputError(f"TrainConfig: loss={self.loss!r} (use one of {', '.join(LOSSES)})")
         if not 0.0 <= self.ema_decay < 1.0:
