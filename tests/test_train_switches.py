@@ -232,3 +232,32 @@ def test_probe_tasks_last_plans_the_tail_of_each_topology(tmp_path):
 def test_unknown_training_generator_fails_at_the_config():
     with pytest.raises(InputError, match="unknown map generator 'nope'"):
         T.TrainConfig(out="x", data="beta,nope")
+
+
+def test_compiled_training_matches_eager_and_resumes_bit_for_bit(tmp_path, monkeypatch):
+    c = dict(TINY, max_steps=4, log_every_steps=1, dropout=0.0)  # compiled dropout draws other masks
+
+    def losses(run: str) -> list[float]:
+        recs = [json.loads(x) for x in (tmp_path / run / "metrics.jsonl").read_text().splitlines()]
+        return [r["loss"] for r in recs if r.get("event") == "train"]
+
+    eager = T.train(T.TrainConfig(out=str(tmp_path / "e"), **c))
+    comp = T.train(T.TrainConfig(out=str(tmp_path / "c"), compile=True, **c))
+    assert len(losses("e")) == 4 and np.allclose(losses("e"), losses("c"), rtol=1e-4)  # fused kernels round
+    assert comp["step"] == eager["step"] == 4                                            # differently
+    calls = {"n": 0}
+    real = T.cf_loss
+
+    def dies(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt("killed")
+        return real(*a, **k)
+
+    monkeypatch.setattr(T, "cf_loss", dies)
+    with pytest.raises(KeyboardInterrupt):
+        T.train(T.TrainConfig(out=str(tmp_path / "r"), compile=True, **dict(c, checkpoint_every_s=0)))
+    monkeypatch.setattr(T, "cf_loss", real)
+    assert torch.load(tmp_path / "r" / T.CHECKPOINT, weights_only=True)["step"] == 2
+    again = T.train(T.TrainConfig(out=str(tmp_path / "r"), compile=True, resume=True, **c))
+    assert again["weights_sha256"] == comp["weights_sha256"]

@@ -77,6 +77,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="keep NCHW contiguous tensors")
     r.add_argument("--workers", type=int, help="DataLoader workers (default: cuda all cores but one, cpu 0)")
     r.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
+    r.add_argument("--compile", action="store_true",
+                   help="torch.compile the training steps (measured 1.27x on an AMX CPU; a minute or two to compile)")
     r.add_argument("--checkpoint-every", type=float, metavar="S",
                    help="seconds between checkpoints (default 120)")
     r.add_argument("--val-every", type=int, metavar="STEPS", help="steps between validations (default 500)")

@@ -171,10 +171,13 @@ def train(cfg: TrainConfig) -> dict:
         lr = cfg.resolved_lr()
         opt_cls = torch.optim.AdamW if cfg.optimizer == "adamw" else torch.optim.Adam
         opt = opt_cls(model.parameters(), lr=lr, weight_decay=cfg.weight_decay)
-        net = model
+        bare = torch.compile(model) if cfg.compile else model  # same parameters; compiled on first call
+        net = bare
         if dd.enabled:
             net = torch.nn.parallel.DistributedDataParallel(
                 model, device_ids=[device.index] if device.type == "cuda" else None)
+            if cfg.compile:
+                net = torch.compile(net)
 
         train_ds = BatchDataset(LabelledDataset(cfg.data, cfg.size, cfg.samples, cfg.seed))
         spe = cfg.samples // cfg.batch_size  # steps per epoch
@@ -193,7 +196,7 @@ def train(cfg: TrainConfig) -> dict:
         def step_fn(x, y, m, update: bool):
             # Timing passes (update=False) use the bare module: no DDP collectives, so ranks may stop at
             # different counts without deadlocking.
-            mod = net if update else model
+            mod = net if update else bare
             x = x.to(device, non_blocking=True)
             y = y.to(device, non_blocking=True)
             m = m.to(device, non_blocking=True)

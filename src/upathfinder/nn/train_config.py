@@ -19,7 +19,7 @@ RUN_CONTROL_FIELDS = frozenset({"out", "resume", "device", "num_workers", "check
                                 "time_budget_s", "budget_mode", "log_every_steps"})
 #: Fields that change the arithmetic but not the recipe: a resumed run may change them (a CPU without native
 #: bf16 would run a bf16 recipe ~12x slower); the log records the change, and bit-exact resume ends there.
-PRECISION_FIELDS = frozenset({"bf16"})
+PRECISION_FIELDS = frozenset({"bf16", "compile"})
 LOSSES = ("l2", "l2+inv-cf", "l2-asym")
 
 
@@ -76,6 +76,9 @@ class TrainConfig:
     bf16: bool | None = _h("bf16 autocast (CUDA AMP / CPU autocast); None = auto: on for CUDA GPUs with bf16 and CPUs "
                            "with AMX / AVX512-BF16 (faster there, docs/benchmarks.md), off elsewhere (emulated: "
                            "~12x slower)", None)
+    compile: bool = _h("torch.compile the network for the training steps (inductor; needs a C++ compiler on CPU): "
+                       "measured 1.27x samples/s on an AMX CPU at 2 threads (docs/benchmarks.md), after a one-off "
+                       "compile of a minute or two; validation and the probe run the plain module", False)
     threads: int | None = _h("torch CPU threads (None = torch's default); resume bit for bit needs the same count",
                              None)
     probe_suite: str | None = _h("planning probe at every validation: a suite name or file (e.g. upf64); None = off",
