@@ -20,3 +20,29 @@ def shared_data() -> Path:
         pytest.skip(f"shared data not found at {SHARED}: these tests need the ../shared/data folder beside "
                     "the repository (see README, 'Tests')")
     return SHARED
+
+
+@pytest.fixture
+def kill_training(monkeypatch):
+    """``kill(cfg, at_call)``: run ``upathfinder.nn.train.train(cfg)`` and interrupt it (KeyboardInterrupt, as
+    a killed job) at the ``at_call``-th loss evaluation, i.e. before optimizer step ``at_call`` finishes."""
+    import upathfinder.nn.train as T
+
+    def kill(cfg, at_call: int) -> None:
+        calls = {"n": 0}
+        real = T.cf_loss
+
+        def dies(*a, **k):
+            calls["n"] += 1
+            if calls["n"] == at_call:
+                raise KeyboardInterrupt("killed")
+            return real(*a, **k)
+
+        monkeypatch.setattr(T, "cf_loss", dies)
+        try:
+            with pytest.raises(KeyboardInterrupt):
+                T.train(cfg)
+        finally:
+            monkeypatch.setattr(T, "cf_loss", real)
+
+    return kill

@@ -76,21 +76,9 @@ def test_tiny_run_learns(tmp_path):
     assert conf["train"]["batch_size"] == 8 and conf["run"]["total_steps"] == 32
 
 
-def test_kill_and_resume_is_exact(tmp_path, monkeypatch):
+def test_kill_and_resume_is_exact(tmp_path, kill_training):
     full = T.train(cfg(tmp_path / "a"))  # 16 steps (8 per epoch), validations at 0, 5, 10, 15, 16
-    calls = {"n": 0}
-    real = T.cf_loss
-
-    def dies_at_step_11(*a, **k):
-        calls["n"] += 1
-        if calls["n"] == 12:
-            raise KeyboardInterrupt("killed")
-        return real(*a, **k)
-
-    monkeypatch.setattr(T, "cf_loss", dies_at_step_11)
-    with pytest.raises(KeyboardInterrupt):
-        T.train(cfg(tmp_path / "b", checkpoint_every_s=0))  # mid-epoch 1, after the validation at step 10
-    monkeypatch.setattr(T, "cf_loss", real)
+    kill_training(cfg(tmp_path / "b", checkpoint_every_s=0), 12)  # mid-epoch 1, after the validation at step 10
     ck = torch.load(tmp_path / "b" / T.CHECKPOINT, weights_only=True)
     assert ck["step"] == 11
     resumed = T.train(cfg(tmp_path / "b", resume=True))

@@ -91,22 +91,10 @@ def test_probe_scores_exact_cf_as_optimal_and_ones_as_astar():
     assert ws[0] == 1.0 and ws[1:] == sorted(ws[1:])
 
 
-def test_ema_run_resumes_bit_for_bit_and_saves_the_average(tmp_path, monkeypatch):
+def test_ema_run_resumes_bit_for_bit_and_saves_the_average(tmp_path, kill_training):
     c = dict(TINY, ema_decay=0.9, octile_plane=True, loss="l2+inv-cf")
     full = T.train(T.TrainConfig(out=str(tmp_path / "a"), **c))
-    calls = {"n": 0}
-    real = T.cf_loss
-
-    def dies(*a, **k):
-        calls["n"] += 1
-        if calls["n"] == 9:
-            raise KeyboardInterrupt("killed")
-        return real(*a, **k)
-
-    monkeypatch.setattr(T, "cf_loss", dies)
-    with pytest.raises(KeyboardInterrupt):
-        T.train(T.TrainConfig(out=str(tmp_path / "b"), **dict(c, checkpoint_every_s=0)))
-    monkeypatch.setattr(T, "cf_loss", real)
+    kill_training(T.TrainConfig(out=str(tmp_path / "b"), **dict(c, checkpoint_every_s=0)), 9)
     assert "ema" in torch.load(tmp_path / "b" / T.CHECKPOINT, weights_only=True)
     resumed = T.train(T.TrainConfig(out=str(tmp_path / "b"), resume=True, **c))
     assert resumed["weights_sha256"] == full["weights_sha256"] and resumed["best_val"] == full["best_val"]
@@ -234,7 +222,7 @@ def test_unknown_training_generator_fails_at_the_config():
         T.TrainConfig(out="x", data="beta,nope")
 
 
-def test_compiled_training_matches_eager_and_resumes_bit_for_bit(tmp_path, monkeypatch):
+def test_compiled_training_matches_eager_and_resumes_bit_for_bit(tmp_path, kill_training):
     c = dict(TINY, max_steps=4, log_every_steps=1, dropout=0.0)  # compiled dropout draws other masks
 
     def losses(run: str) -> list[float]:
@@ -245,19 +233,7 @@ def test_compiled_training_matches_eager_and_resumes_bit_for_bit(tmp_path, monke
     comp = T.train(T.TrainConfig(out=str(tmp_path / "c"), compile=True, **c))
     assert len(losses("e")) == 4 and np.allclose(losses("e"), losses("c"), rtol=1e-4)  # fused kernels round
     assert comp["step"] == eager["step"] == 4                                            # differently
-    calls = {"n": 0}
-    real = T.cf_loss
-
-    def dies(*a, **k):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt("killed")
-        return real(*a, **k)
-
-    monkeypatch.setattr(T, "cf_loss", dies)
-    with pytest.raises(KeyboardInterrupt):
-        T.train(T.TrainConfig(out=str(tmp_path / "r"), compile=True, **dict(c, checkpoint_every_s=0)))
-    monkeypatch.setattr(T, "cf_loss", real)
+    kill_training(T.TrainConfig(out=str(tmp_path / "r"), compile=True, **dict(c, checkpoint_every_s=0)), 3)
     assert torch.load(tmp_path / "r" / T.CHECKPOINT, weights_only=True)["step"] == 2
     again = T.train(T.TrainConfig(out=str(tmp_path / "r"), compile=True, resume=True, **c))
     assert again["weights_sha256"] == comp["weights_sha256"]
