@@ -37,6 +37,8 @@ def planner_label(name: str) -> str:
     Example:
         >>> [planner_label(n) for n in ["astar", "wastar:2", "upath:upath-beta-figures-64", "transpath"]]
         ['A*', 'WA* (w=2)', 'UPath (Beta+Fig)', 'TransPath']
+        >>> planner_label("upath:upath-beta-64-noskip-nomask-s20k")
+        'UPath (Beta, no skips, no mask, 20k samples)'
     """
     kind, _, arg = name.partition(":")
     kind = kind.lower()
@@ -63,6 +65,8 @@ def planner_label(name: str) -> str:
                 size = tok
             elif size is None:
                 data.append(_DATA_LABELS.get(tok, tok))
+            elif len(tok) > 2 and tok[0] == "s" and tok[-1] == "k" and tok[1:-1].isdigit():
+                mods.append(f"{tok[1:-1]}k samples")  # e.g. -s20k: a longer run of a configuration
             else:
                 mods.append(_MOD_LABELS.get(tok, tok))
         inner = "+".join(data) + "".join(f", {m}" for m in mods)
