@@ -51,7 +51,16 @@ def table(runs: dict[str, list[dict]]) -> str:
     return "\n".join(lines)
 
 
-def plot(runs: dict[str, list[dict]], out: Path) -> None:
+def probe_desc(run: Path) -> str:
+    """Which tasks a run's probe planned, from its config.json (runs before ``probe_tasks`` probed the first N)."""
+    try:
+        t = json.loads((run / "config.json").read_text())["train"]
+    except (OSError, ValueError, KeyError):
+        return "unknown probe"
+    return f"{t.get('probe_suite')}, {t.get('probe_tasks', 'first')} {t.get('probe_per_topology')} tasks per topology"
+
+
+def plot(runs: dict[str, list[dict]], out: Path, title: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -79,7 +88,7 @@ def plot(runs: dict[str, list[dict]], out: Path) -> None:
         ax.grid(alpha=0.3)
     axes[2].axhline(100, color="grey", lw=0.8)
     axes[0].legend(fontsize=7, loc="lower right")
-    fig.suptitle("Planning metrics on the probe suite (UPF-64, first 20 tasks per topology) during training")
+    fig.suptitle(f"Planning metrics on the probe during training ({title})")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_open(out, "wb") as fh:
@@ -98,7 +107,8 @@ def main() -> int:
     if not runs:
         print("no probe records found", file=sys.stderr)
         return 1
-    plot(runs, a.out)
+    probes = {probe_desc(d) for d in dirs if d.name in runs}
+    plot(runs, a.out, probes.pop() if len(probes) == 1 else "the probe tasks differ between runs: compare within one")
     print(table(runs))
     print(f"\nwrote {a.out}", file=sys.stderr)
     return 0
