@@ -83,7 +83,8 @@ class TrainConfig:
                              None)
     probe_suite: str | None = _h("planning probe at every validation: a suite name or file (e.g. upf64); None = off",
                                  None)
-    probe_per_topology: int = _h("tasks per topology of the probe suite", 20)
+    probe_per_topology: int = _h("tasks per topology of the probe suite (100 on UPF = 1,000 tasks: with 20 the WA* "
+                                 "curve itself read 6-12 points off the 2,000-task milestone set)", 100)
     probe_tasks: str = _h("'last': the last probe_per_topology tasks of each topology, disjoint from the first-N "
                           "slices the reports evaluate (so choosing a checkpoint does not look at them); 'first': "
                           "the first N (runs written before this field)", "last")
