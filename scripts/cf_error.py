@@ -8,8 +8,8 @@ Two tables:
 2. planning with the exact cf* times per-cell noise ``1 -/+ |N(0, s)|`` (the reference a network approaches):
    optimal found, cost ratio and expansions ratio against A*, to read an error level off as planning quality.
 
-The suite slice is the training probe's by default (the last 20 tasks of each UPF-64 topology), disjoint from
-the reports' first-N slices.
+The default slice is the last 20 tasks of each UPF-64 topology (the training probe's tail, disjoint from the
+reports' first-N slices).
 
 Usage::
 
@@ -41,10 +41,9 @@ def main() -> int:
 
     s, where = resolve_suite(a.suite)
     s = s.select(per_topology=a.per_topology, from_end=not a.first)
-    exact = np.stack([correction_factor(s.maps[i], s.goals[i], diagonal=s.diagonal)[0] for i in range(len(s))])
-    cells = ~s.maps & (exact > 0)
-    for j, g in enumerate(s.goals):
-        cells[j, g[0], g[1]] = False
+    labels = [correction_factor(s.maps[i], s.goals[i], diagonal=s.diagonal) for i in range(len(s))]
+    exact = np.stack([cf for cf, _ in labels])
+    cells = np.stack([mask for _, mask in labels]) & (exact > 0)  # the loss mask (free, not the goal), reachable
     print(f"{where}: {'first' if a.first else 'last'} {a.per_topology} tasks per topology, {len(s)} tasks\n")
     if a.weights:
         print("| weights | topology | mean abs error | cf < cf* - 0.01 | cf > cf* + 0.01 | mean cf where cf* = 1 |")

@@ -2,7 +2,7 @@
 
 For each weights file (a shipped name or a path), plans the 2,000 tasks with h = h_oct / max(cf, 1e-9) and prints
 optimal found, cost ratio and expansions ratio beside the WA* curve (w = 1.1 ... 10) interpolated at that expansions
-ratio: "above" means more optimal paths and a lower cost ratio there (the report's verdict). The per-topology slice
+ratio, in the report's words ("above on both" = more optimal paths and a lower cost ratio there). The per-topology slice
 and the frontier are the report's; the training probe uses the *last* tasks of each topology, so choosing a
 checkpoint does not look at these.
 
@@ -28,6 +28,7 @@ def main() -> int:
     a = ap.parse_args()
 
     from upathfinder.eval.evaluate import resolve_suite
+    from upathfinder.eval.labels import verdict_text
     from upathfinder.nn.infer import predict_cf
     from upathfinder.nn.probe import PlanningProbe
     from upathfinder.nn.weights import read_meta
@@ -41,9 +42,7 @@ def main() -> int:
         cf = predict_cf(w, suite.maps, suite.goals, batch_size=a.batch_size, device="cpu", backend="auto")
         r = probe(cf)
         y, c = r["wastar_optimal_found"], r["wastar_cost_ratio"]
-        verdict = ("above" if r["above"] else "outside the curve" if y is None else
-                   "above on cost only" if r["above_cost"] else "above on optimal only" if r["above_optimal"]
-                   else "below")
+        verdict = "outside the curve" if y is None else verdict_text(r)
         print(f"{w:58s} {100 * r['optimal_found']:6.1f} {100 * r['cost_ratio_mean']:8.2f} "
               f"{100 * r['exp_ratio_mean']:6.1f} | {'-' if y is None else f'{100 * y:7.1f}'} "
               f"{'-' if c is None else f'{100 * c:8.2f}'}  {verdict}", flush=True)

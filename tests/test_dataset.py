@@ -62,10 +62,10 @@ def test_resample_degenerate_maps():
     walled[0, 0] = walled[5, 5] = False  # two free cells, neither reaches the other
     empty = np.zeros((8, 8), bool)
     ds = LabelledDataset("uniform", 8, n=1, seed=0)
-    ds._fn = [_fake([full, walled, empty])]  # generator stand-in: no free cell, then walled-in goal, then ok
+    ds._fn = {"uniform": _fake([full, walled, empty])}  # generator stand-in: no free cell, then walled-in goal, then ok
     x, y, m, g, q = ds.get_batch([0], with_tasks=True)
     assert np.array_equal(g[0], empty) and m.sum() == 63
-    ds._fn = [lambda size, rng: full]
+    ds._fn = {"uniform": lambda size, rng: full}
     with pytest.raises(InputError, match="'uniform'"):
         ds[0]
     with pytest.raises(IndexError):

@@ -155,8 +155,8 @@ class LabelledDataset:
         if self._fn is None:
             from upathfinder.maps.registry import get_generator
 
-            self._fn = [get_generator(name) for name in self.names]
-        return self._fn[int(i) % len(self._fn)]
+            self._fn = {name: get_generator(name) for name in self.names}
+        return self._fn[self.generator_of(i)]
 
     def _check_index(self, i: int) -> int:
         i = int(i)

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["planner_label", "crossover", "frontier_gap", "DEFAULT_BATCH_SIZES", "FRONTIER_WEIGHTS",
+__all__ = ["planner_label", "crossover", "frontier_gap", "verdict", "verdict_text", "DEFAULT_BATCH_SIZES",
+           "FRONTIER_WEIGHTS",
            "TABLE_WEIGHTS", "EXPECTED_UPATH", "ABLATION"]
 
 
@@ -37,8 +38,6 @@ def planner_label(name: str) -> str:
     Example:
         >>> [planner_label(n) for n in ["astar", "wastar:2", "upath:upath-beta-figures-64", "transpath"]]
         ['A*', 'WA* (w=2)', 'UPath (Beta+Fig)', 'TransPath']
-        >>> planner_label("upath:upath-beta-64-noskip-nomask-s20k")
-        'UPath (Beta, no skips, no mask, 20k samples)'
     """
     kind, _, arg = name.partition(":")
     kind = kind.lower()
@@ -65,8 +64,6 @@ def planner_label(name: str) -> str:
                 size = tok
             elif size is None:
                 data.append(_DATA_LABELS.get(tok, tok))
-            elif len(tok) > 2 and tok[0] == "s" and tok[-1] == "k" and tok[1:-1].isdigit():
-                mods.append(f"{tok[1:-1]}k samples")  # e.g. -s20k: a longer run of a configuration
             else:
                 mods.append(_MOD_LABELS.get(tok, tok))
         inner = "+".join(data) + "".join(f", {m}" for m in mods)
@@ -126,3 +123,44 @@ def frontier_gap(curve: Sequence[tuple[float, float]], x: float) -> float | None
     return float(np.interp(x, xs, ys))
 
 
+def verdict(point: dict, frontier: list[tuple[float, dict]]) -> dict:
+    """Where a planner's (expansions, optimal found, cost) point lies against the WA* curve.
+
+    The one rule of the report's frontier table, the training probe and ``scripts/milestone.py``.
+
+    Args:
+        point: a planner's aggregate (``exp_ratio_mean``, ``optimal_found``, ``cost_ratio_mean``).
+        frontier: ``(weight, aggregate)`` of A* and the WA* weights.
+
+    Returns:
+        ``{"wastar_optimal_found", "wastar_cost_ratio", "above_optimal", "above_cost", "above"}``; the curve
+        values are None (and ``above`` False) when the expansions ratio is outside the curve's range.
+
+    Example:
+        >>> curve = [(1.0, {"exp_ratio_mean": 1.0, "optimal_found": 1.0, "cost_ratio_mean": 1.0}),
+        ...          (2.0, {"exp_ratio_mean": 0.5, "optimal_found": 0.2, "cost_ratio_mean": 1.1})]
+        >>> verdict({"exp_ratio_mean": 0.75, "optimal_found": 0.9, "cost_ratio_mean": 1.01}, curve)["above"]
+        True
+    """
+    x = point["exp_ratio_mean"]
+    y_opt = frontier_gap([(a["exp_ratio_mean"], a["optimal_found"]) for _, a in frontier], x)
+    y_cost = frontier_gap([(a["exp_ratio_mean"], a["cost_ratio_mean"]) for _, a in frontier], x)
+    if y_opt is None or y_cost is None:
+        return {"wastar_optimal_found": None, "wastar_cost_ratio": None, "above_optimal": False,
+                "above_cost": False, "above": False}
+    ao = point["optimal_found"] > y_opt
+    ac = point["cost_ratio_mean"] < y_cost
+    return {"wastar_optimal_found": y_opt, "wastar_cost_ratio": y_cost, "above_optimal": bool(ao),
+            "above_cost": bool(ac), "above": bool(ao and ac)}
+
+
+def verdict_text(v: dict) -> str:
+    """The report's words for a :func:`verdict` inside the curve's range.
+
+    Example:
+        >>> verdict_text({"above_optimal": False, "above_cost": True})
+        'above on cost ratio only'
+    """
+    return {(True, True): "above on both", (True, False): "above on optimal found only",
+            (False, True): "above on cost ratio only", (False, False): "below on both"}[
+        (bool(v["above_optimal"]), bool(v["above_cost"]))]

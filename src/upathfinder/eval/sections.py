@@ -17,8 +17,9 @@ from upathfinder.eval.labels import (
     _fmt_cross,
     _wname,
     crossover,
-    frontier_gap,
     planner_label,
+    verdict,
+    verdict_text,
 )
 from upathfinder.eval.results import EvalResult, _md_table, _pct, _pm, machine_info
 from upathfinder.eval.timing import _meta, _recipe_text, _runtime_text, _stem, _trained_size
@@ -223,20 +224,13 @@ class _Doc:
                 continue
             x = a["exp_ratio_mean"]
             pts.append((planner_label(n), 100 * a["optimal_found"], 100 * a["cost_ratio_mean"], 100 * x))
-            y_opt = frontier_gap([(c["exp_ratio_mean"], c["optimal_found"]) for _, c in curve], x)
-            y_cost = frontier_gap([(c["exp_ratio_mean"], c["cost_ratio_mean"]) for _, c in curve], x)
-            if y_opt is None:
-                verdict = _outside_verdict(a, curve)
-            else:
-                above_opt = a["optimal_found"] > y_opt
-                above_cost = a["cost_ratio_mean"] < y_cost
-                verdict = {(True, True): "above on both", (True, False): "above on optimal found only",
-                           (False, True): "above on cost ratio only", (False, False): "below on both"}[
-                    (above_opt, above_cost)]
+            v = verdict(a, curve)
+            y_opt, y_cost = v["wastar_optimal_found"], v["wastar_cost_ratio"]
+            text = _outside_verdict(a, curve) if y_opt is None else verdict_text(v)
             verdicts[n] = {"exp_ratio": x, "wastar_optimal_found": y_opt, "wastar_cost_ratio": y_cost,
-                           "verdict": verdict}
+                           "verdict": text}
             lines.append(f"| {planner_label(n)} | {_pct(x)} | {_pct(a['optimal_found'])} | {_pct(y_opt)} | "
-                         f"{_pct(a['cost_ratio_mean'])} | {_pct(y_cost)} | {verdict} |")
+                         f"{_pct(a['cost_ratio_mean'])} | {_pct(y_cost)} | {text} |")
         figures.frontier(self.out / "frontier.png", wa_pts, pts)
         self.extra["frontier"] = {"wastar": {n: {"optimal_found": a["optimal_found"],
                                                  "cost_ratio": a["cost_ratio_mean"],

@@ -22,37 +22,12 @@ import sys
 import numpy as np
 
 from upathfinder.core.astar import astar_batch
-from upathfinder.eval.labels import FRONTIER_WEIGHTS, frontier_gap
+from upathfinder.eval.labels import FRONTIER_WEIGHTS, verdict
 from upathfinder.eval.metrics import aggregate, keep_mask, task_ratios
 from upathfinder.io.suite import Suite
 from upathfinder.planners import octile_batch
 
 __all__ = ["PlanningProbe", "verdict", "make_probe", "run_probe"]
-
-
-def verdict(point: dict, frontier: list[tuple[float, dict]]) -> dict:
-    """Where a planner's (expansions, optimal found, cost) point lies against the WA* curve.
-
-    Returns:
-        ``{"wastar_optimal_found", "wastar_cost_ratio", "above_optimal", "above_cost", "above"}``; the curve
-        values are None (and ``above`` False) when the expansions ratio is outside the curve's range.
-
-    Example:
-        >>> curve = [(1.0, {"exp_ratio_mean": 1.0, "optimal_found": 1.0, "cost_ratio_mean": 1.0}),
-        ...          (2.0, {"exp_ratio_mean": 0.5, "optimal_found": 0.2, "cost_ratio_mean": 1.1})]
-        >>> verdict({"exp_ratio_mean": 0.75, "optimal_found": 0.9, "cost_ratio_mean": 1.01}, curve)["above"]
-        True
-    """
-    x = point["exp_ratio_mean"]
-    y_opt = frontier_gap([(a["exp_ratio_mean"], a["optimal_found"]) for _, a in frontier], x)
-    y_cost = frontier_gap([(a["exp_ratio_mean"], a["cost_ratio_mean"]) for _, a in frontier], x)
-    if y_opt is None or y_cost is None:
-        return {"wastar_optimal_found": None, "wastar_cost_ratio": None, "above_optimal": False,
-                "above_cost": False, "above": False}
-    ao = point["optimal_found"] > y_opt
-    ac = point["cost_ratio_mean"] < y_cost
-    return {"wastar_optimal_found": y_opt, "wastar_cost_ratio": y_cost, "above_optimal": bool(ao),
-            "above_cost": bool(ac), "above": bool(ao and ac)}
 
 
 class PlanningProbe:
