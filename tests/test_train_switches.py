@@ -13,6 +13,7 @@ import upathfinder.nn.train as T
 from upathfinder.core.astar import astar_batch
 from upathfinder.core.dijkstra import correction_factor
 from upathfinder.errors import InputError
+from upathfinder.eval.labels import verdict
 from upathfinder.io.suite import Suite
 from upathfinder.maps.registry import generate
 from upathfinder.nn.checkpoint import load_checkpoint
@@ -89,6 +90,25 @@ def test_probe_scores_exact_cf_as_optimal_and_ones_as_astar():
         assert ex["optimal_found"] == 1.0 and ex["exp_ratio_mean"] <= 1.0
     ws = [w for w, _ in probe.frontier]
     assert ws[0] == 1.0 and ws[1:] == sorted(ws[1:])
+
+
+def test_score_does_not_rank_a_checkpoint_that_stays_at_astar():
+    from upathfinder.nn.probe import probe_score
+
+    curve = [(w, {"exp_ratio_mean": e, "optimal_found": o, "cost_ratio_mean": 1 + (1 - o) / 10})
+             for w, e, o in ((1.0, 1.0, 1.0), (1.5, 0.9, 0.95), (3.0, 0.5, 0.4))]
+    near_astar = {"exp_ratio_mean": 0.995, "optimal_found": 1.0, "cost_ratio_mean": 1.0}
+    guided = {"exp_ratio_mean": 0.7, "optimal_found": 0.677, "cost_ratio_mean": 1.02}
+    v_near, v_guided = verdict(near_astar, curve), verdict(guided, curve)
+    assert v_near["above"] and v_guided["above"]
+    # The bare optimal-found margin ranks the near-A* point first (0.0025 vs 0.002; WA* at 0.7 is 0.675 by hand) ...
+    assert v_guided["wastar_optimal_found"] == pytest.approx(0.4 + 0.2 / 0.4 * 0.55)
+    assert probe_score({**near_astar, **v_near}, 0.0) > probe_score({**guided, **v_guided}, 0.0) > 0
+    # ... the guidance floor does not rank it at all.
+    assert probe_score({**near_astar, **v_near}, 0.03) == -1.0
+    assert probe_score({**guided, **v_guided}, 0.03) == pytest.approx(0.677 - 0.675)
+    with pytest.raises(InputError, match="probe_min_saving"):
+        T.TrainConfig(out="x", probe_min_saving=1.0)
 
 
 def test_ema_run_resumes_bit_for_bit_and_saves_the_average(tmp_path, kill_training):

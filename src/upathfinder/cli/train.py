@@ -88,6 +88,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="planning-metric tasks at each validation (default 32, 0 = off)")
     r.add_argument("--probe-suite", help="planning probe at every validation on this suite (e.g. upf64)")
     r.add_argument("--probe-per-topology", type=int, help="probe tasks per topology (default 100)")
+    r.add_argument("--probe-min-saving", type=float,
+                   help="best-plan ranks only checkpoints saving this share of A*'s expansions (default 0.03)")
     r.add_argument("--probe-tasks", choices=["first", "last"],
                    help="which tasks of each topology the probe plans: last (default; disjoint from the reports' "
                         "first-N slices) or first")

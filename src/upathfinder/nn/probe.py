@@ -27,7 +27,7 @@ from upathfinder.eval.metrics import aggregate, keep_mask, task_ratios
 from upathfinder.io.suite import Suite
 from upathfinder.planners import octile_batch
 
-__all__ = ["PlanningProbe", "verdict", "make_probe", "run_probe"]
+__all__ = ["PlanningProbe", "verdict", "make_probe", "run_probe", "probe_score"]
 
 
 class PlanningProbe:
@@ -84,9 +84,10 @@ def make_probe(cfg):
 def run_probe(probe: PlanningProbe, model, cfg, device) -> dict:
     """Plan the probe's tasks with a copy of ``model`` (inference changes the memory format in place).
 
-    ``score`` ranks checkpoints: the optimal-found margin over the WA* curve at the model's expansions ratio
-    (-1 when outside the curve's range, e.g. more expansions than A*), so a net that stays at A*'s
-    expansions does not look better than one that trades a little optimality for guidance.
+    ``score`` ranks checkpoints: the optimal-found margin over the WA* curve at the model's expansions ratio;
+    -1 when outside the curve's range (e.g. more expansions than A*) or when the model saves less than
+    ``cfg.probe_min_saving`` of A*'s expansions, so that a net that stays at A* does not outrank one that
+    trades a little optimality for guidance.
     """
     import copy
 
@@ -95,6 +96,20 @@ def run_probe(probe: PlanningProbe, model, cfg, device) -> dict:
     s = probe.suite
     cf = predict_cf(copy.deepcopy(model), s.maps, s.goals, batch_size=64, device=device, fast=cfg.bf16)
     out = probe(cf)
-    y = out["wastar_optimal_found"]
-    out["score"] = float(out["optimal_found"] - y) if y is not None else -1.0
+    out["score"] = probe_score(out, cfg.probe_min_saving)
     return out
+
+
+def probe_score(out: dict, min_saving: float) -> float:
+    """The checkpoint-ranking score of :func:`run_probe` from the probe's metrics and verdict.
+
+    Example:
+        >>> round(probe_score({"exp_ratio_mean": 0.8, "optimal_found": 0.9, "wastar_optimal_found": 0.85}, 0.03), 3)
+        0.05
+        >>> probe_score({"exp_ratio_mean": 0.99, "optimal_found": 1.0, "wastar_optimal_found": 0.995}, 0.03)
+        -1.0
+    """
+    y = out["wastar_optimal_found"]
+    if y is None or out["exp_ratio_mean"] > 1.0 - min_saving:
+        return -1.0
+    return float(out["optimal_found"] - y)

@@ -16,6 +16,7 @@ __all__ = ["TrainConfig", "default_lr", "RUN_CONTROL_FIELDS", "PRECISION_FIELDS"
 #: Fields that may differ between a run and its resumption (they do not change what is computed).
 RUN_CONTROL_FIELDS = frozenset({"out", "resume", "device", "num_workers", "checkpoint_every_s", "progress",
                                 "channels_last", "threads", "probe_suite", "probe_per_topology", "probe_tasks",
+                                "probe_min_saving",
                                 "time_budget_s", "budget_mode", "log_every_steps"})
 #: Fields that change the arithmetic but not the recipe: a resumed run may change them (a CPU without native
 #: bf16 would run a bf16 recipe ~12x slower); the log records the change, and bit-exact resume ends there.
@@ -88,6 +89,10 @@ class TrainConfig:
     probe_tasks: str = _h("'last': the last probe_per_topology tasks of each topology, disjoint from the first-N "
                           "slices the reports evaluate (so choosing a checkpoint does not look at them); 'first': "
                           "the first N (runs written before this field)", "last")
+    probe_min_saving: float = _h("a checkpoint ranks for best-plan only when it saves at least this share of A*'s "
+                                 "expansions on the probe: at A*'s end of the WA* curve the optimal-found margin is "
+                                 "noise-sized, and a net that only matches A* is slower than A* (session 2 ranked "
+                                 "a 99.5%-expansions checkpoint above the default that way)", 0.03)
     channels_last: bool | None = _h("channels_last memory format; None = auto (CUDA: on; CPU: off, measured "
                                     "slower for training on AVX2 CPUs)", None)
     device: str = _h("cpu | cuda | cuda:N | auto", "auto")
@@ -139,6 +144,8 @@ class TrainConfig:
             raise InputError(f"TrainConfig: probe_tasks={self.probe_tasks!r} (use first or last)")
         if not self.asym_weight > 0:
             raise InputError(f"TrainConfig: asym_weight={self.asym_weight} must be > 0")
+        if not 0.0 <= self.probe_min_saving < 1.0:
+            raise InputError(f"TrainConfig: probe_min_saving={self.probe_min_saving} must be in [0, 1)")
         if self.probe_per_topology < 1:
             raise InputError(f"TrainConfig: probe_per_topology={self.probe_per_topology} must be >= 1")
         self.model_config()  # fail early on a bad architecture
