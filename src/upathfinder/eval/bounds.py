@@ -148,12 +148,9 @@ def equal_bound(ev: Evaluator, result: EvalResult, guide: Planner, *, bounds: Se
     written to ``eval.json`` under ``report.equal_bound``), including the time the section took.
 
     Example:
-        >>> from upathfinder.io.suite import Suite
         >>> from upathfinder.eval.evaluate import run_planners, prepare_planners
-        >>> g = np.zeros((1, 8, 8), bool); g[0, :7, 4] = True
-        >>> from upathfinder.core.astar import astar_batch
-        >>> st, go = np.array([[0, 0]]), np.array([[0, 7]])
-        >>> s = Suite(g, st, go, np.array(["a"]), astar_batch(g, st, go).cost)
+        >>> from upathfinder.examples import wall_suite
+        >>> s = wall_suite()
         >>> with Evaluator(s, workers=1, show_progress=False) as ev:
         ...     r = run_planners(ev, prepare_planners(["astar"]))
         ...     eb = equal_bound(ev, r, AStarPlanner("guide"), bounds=[1.5])

@@ -279,11 +279,8 @@ def run_planners(ev: Evaluator, planners: Sequence[Planner], *, batch_size: int 
     """Run prepared planners (see :func:`prepare_planners`) on every task of ``ev.suite``, A* baseline first.
 
     Example:
-        >>> g = np.zeros((1, 8, 8), bool); g[0, :7, 4] = True
-        >>> from upathfinder.core.astar import astar_batch
-        >>> st, go = np.array([[0, 0]]), np.array([[0, 7]])
-        >>> with Evaluator(Suite(g, st, go, np.array(["a"]), astar_batch(g, st, go).cost), workers=1,
-        ...                show_progress=False) as ev:
+        >>> from upathfinder.examples import wall_suite
+        >>> with Evaluator(wall_suite(), workers=1, show_progress=False) as ev:
         ...     run_planners(ev, prepare_planners(["oracle"])).summary("oracle")["all"]["optimal_found"]
         1.0
     """

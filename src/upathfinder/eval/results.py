@@ -154,12 +154,9 @@ class EvalResult:
         """(cost ratio, expansions ratio, optimal, found) per kept task; ratios NaN where not found.
 
         Example:
-            >>> g = np.zeros((1, 8, 8), bool); g[0, :7, 4] = True  # a wall: A* needs more than h_oct
-            >>> from upathfinder.core.astar import astar_batch
             >>> from upathfinder.eval.evaluate import evaluate
-            >>> from upathfinder.io.suite import Suite
-            >>> st, go = np.array([[0, 0]]), np.array([[0, 7]])
-            >>> s = Suite(g, st, go, np.array(["a"]), astar_batch(g, st, go).cost)
+            >>> from upathfinder.examples import wall_suite
+            >>> s = wall_suite()  # a wall: A* needs more than h_oct
             >>> evaluate(s, ["astar"], workers=1, progress=False).ratios("astar")[0].tolist()
             [1.0]
         """
@@ -186,12 +183,9 @@ class EvalResult:
         """The ``upathfinder eval --json`` object (ratios as fractions, 1.0 = same as A*).
 
         Example:
-            >>> g = np.zeros((1, 8, 8), bool); g[0, :7, 4] = True  # a wall: A* needs more than h_oct
-            >>> from upathfinder.core.astar import astar_batch
             >>> from upathfinder.eval.evaluate import evaluate
-            >>> from upathfinder.io.suite import Suite
-            >>> st, go = np.array([[0, 0]]), np.array([[0, 7]])
-            >>> s = Suite(g, st, go, np.array(["a"]), astar_batch(g, st, go).cost)
+            >>> from upathfinder.examples import wall_suite
+            >>> s = wall_suite()  # a wall: A* needs more than h_oct
             >>> j = evaluate(s, ["wastar:2"], workers=1, progress=False).to_json()
             >>> j["suite"]["kept"], sorted(j["planners"]["wastar:2"])
             (1, ['all', 'per_topology'])
@@ -257,12 +251,9 @@ class EvalResult:
         """The paper-style table as plain text (percentages; mean ± std), optionally the per-topology one.
 
         Example:
-            >>> g = np.zeros((1, 8, 8), bool); g[0, :7, 4] = True  # a wall: A* needs more than h_oct
-            >>> from upathfinder.core.astar import astar_batch
             >>> from upathfinder.eval.evaluate import evaluate
-            >>> from upathfinder.io.suite import Suite
-            >>> st, go = np.array([[0, 0]]), np.array([[0, 7]])
-            >>> s = Suite(g, st, go, np.array(["a"]), astar_batch(g, st, go).cost)
+            >>> from upathfinder.examples import wall_suite
+            >>> s = wall_suite()  # a wall: A* needs more than h_oct
             >>> evaluate(s, ["astar"], workers=1, progress=False).table().splitlines()[3].split()[:3]
             ['astar', '1', '100.00']
         """
