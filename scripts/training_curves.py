@@ -2,7 +2,8 @@
 
 Reads ``training/<run>/metrics.jsonl`` (the ``val`` events a run with ``--probe-suite`` writes), draws
 ``docs/img/training_curves.png`` (optimal found, cost ratio and expansions ratio against samples seen, with the WA*
-curve's optimal-found and cost values at each checkpoint's expansions ratio) and prints a Markdown table of every
+curve's optimal-found and cost values at each checkpoint's expansions ratio, and the optimal-found margin over
+that curve; the untrained step-0 point is left out of the figure) and prints a Markdown table of every
 checkpoint (for docs/models.md).
 
 Usage::
@@ -68,7 +69,9 @@ def plot(runs: dict[str, list[dict]], out: Path, title: str) -> None:
 
     from upathfinder.io.atomic import atomic_open
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    # The untrained net (2% optimal, ~125% cost) would set the axes' scale; its numbers stay in the table.
+    runs = {k: [r for r in v if r["samples"] > 0] for k, v in runs.items()}
+    fig, axes = plt.subplots(1, 4, figsize=(19, 4.2))
     keys = [("optimal_found", "wastar_optimal_found", "optimal found, %"),
             ("cost_ratio_mean", "wastar_cost_ratio", "cost ratio, %"),
             ("exp_ratio_mean", None, "expansions ratio, %")]
@@ -81,13 +84,23 @@ def plot(runs: dict[str, list[dict]], out: Path, title: str) -> None:
             if wkey:
                 ws = [(r["samples"], r["plan"][wkey]) for r in recs if r["plan"][wkey] is not None]
                 if ws:
-                    ax.plot([w[0] for w in ws], [100 * w[1] for w in ws], "--", color=color, alpha=0.6,
-                            label=f"{name}: WA* at the same expansions")
+                    ax.plot([w[0] for w in ws], [100 * w[1] for w in ws], "--", color=color, alpha=0.6)
         ax.set_xlabel("training samples seen")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[2].axhline(100, color="grey", lw=0.8)
-    axes[0].legend(fontsize=7, loc="lower right")
+    ax = axes[3]
+    for i, (name, recs) in enumerate(runs.items()):
+        m = [(r["samples"], 100 * (r["plan"]["optimal_found"] - r["plan"]["wastar_optimal_found"])) for r in recs
+             if r["plan"]["wastar_optimal_found"] is not None]
+        ax.plot([a for a, _ in m], [b for _, b in m], "o-", color=f"C{i}", ms=4, label=name)
+    ax.axhline(0, color="grey", lw=0.8)
+    ax.set_xlabel("training samples seen")
+    ax.set_ylabel("optimal found minus WA* there, points")
+    ax.set_title("above the curve on optimal found when > 0", fontsize=9)
+    ax.grid(alpha=0.3)
+    axes[0].set_title("dashed: WA* at the same expansions ratio", fontsize=9)
+    axes[3].legend(fontsize=7, loc="lower left")
     fig.suptitle(f"Planning metrics on the probe during training ({title})")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)

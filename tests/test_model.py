@@ -230,9 +230,10 @@ def test_bad_weights_files(tmp_path):
 
 
 def test_upath_name_resolves():
-    assert resolve("upath").name == "upath-beta-figures-64-asym.safetensors"
+    assert resolve("upath").name == "upath-beta-figures-64-noskip-nomask.safetensors"
     if not resolve("upath").exists():
         with pytest.raises(WeightsError, match="shipped names"):
             load_model("upath")
     else:
-        assert load_model("upath").config.skips
+        m = load_model("upath")  # the CPU-shipped default: no skips, plain MSE, 8,192 samples
+        assert not m.config.skips and m.meta["samples_seen"] == 8192

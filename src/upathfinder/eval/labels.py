@@ -16,8 +16,8 @@ DEFAULT_BATCH_SIZES = (1, 5, 10, 50, 100, 500)
 #: WA* weights of the frontier curve; TABLE_WEIGHTS are also rows of Table 1.
 FRONTIER_WEIGHTS = (1.1, 1.2, 1.3, 1.5, 2.0, 5.0, 10.0)
 TABLE_WEIGHTS = (2.0, 5.0, 10.0)
-#: The UPath models the paper ships (reported as missing when absent).
-EXPECTED_UPATH = ("upath-beta-figures-64-asym", "upath-beta-figures-64",
+#: The UPath models this package ships, the default first (reported as missing when absent).
+EXPECTED_UPATH = ("upath-beta-figures-64-noskip-nomask", "upath-beta-figures-64-asym", "upath-beta-figures-64",
                   "upath-uniform-64", "upath-beta-64", "upath-beta-64-noskip",
                   "upath-beta-64-noskip-nomask")
 ABLATION = (("upath-beta-64", "skip connections, masked loss"),
