@@ -106,9 +106,7 @@ def focal_kernel(blocked, H, W, s, t, harr, bound, keymode, diag, bits,
         for k in range(8):
             vr = r + _DR[k]
             vc = c + _DC[k]
-            if vr < 0 or vr >= H or vc < 0 or vc >= W:
-                continue
-            if not _move_ok(blocked, W, r, c, vr, vc, k, diag):
+            if not _move_ok(blocked, H, W, r, c, vr, vc, k, diag):
                 continue
             v = vr * W + vc
             gv = gu + (1.0 if k < 4 else SQRT2)

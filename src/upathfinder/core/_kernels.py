@@ -97,7 +97,14 @@ def _octile(r, c, gr, gc):
 
 
 @njit(cache=True, inline="always")
-def _move_ok(blocked, W, r, c, nr, nc, k, diag):
+def _move_ok(blocked, H, W, r, c, nr, nc, k, diag):
+    """Whether the move k from (r, c) to (nr, nc) stays on the grid, lands on a free cell and obeys the
+    diagonal rule (codes of :class:`~upathfinder.core.grid.Diagonal`: 0 squeeze, 1 cut, 2 nocut).
+
+    The one neighbour test of every kernel (A*, focal, Dijkstra), so they search the same graph.
+    """
+    if nr < 0 or nr >= H or nc < 0 or nc >= W:
+        return False
     if blocked[nr * W + nc]:
         return False
     if k < 4 or diag == 0:
@@ -149,9 +156,7 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
         for k in range(8):
             nr = r + _DR[k]
             nc = c + _DC[k]
-            if nr < 0 or nr >= H or nc < 0 or nc >= W:
-                continue
-            if not _move_ok(blocked, W, r, c, nr, nc, k, diag):
+            if not _move_ok(blocked, H, W, r, c, nr, nc, k, diag):
                 continue
             v = nr * W + nc
             gv = gu + (1.0 if k < 4 else SQRT2)
@@ -288,11 +293,9 @@ def dijkstra_kernel(blocked, H, W, t, diag, dist, hk, hi):
         for k in range(8):
             nr = r + _DR[k]
             nc = c0 + _DC[k]
-            if nr < 0 or nr >= H or nc < 0 or nc >= W:
-                continue
             # The rules are symmetric (side cells are shared by both directions), so forward moves
             # out of u give the same graph as backward moves into u.
-            if not _move_ok(blocked, W, r, c0, nr, nc, k, diag):
+            if not _move_ok(blocked, H, W, r, c0, nr, nc, k, diag):
                 continue
             v = nr * W + nc
             dv = d + (1.0 if k < 4 else SQRT2)
