@@ -71,7 +71,6 @@ def make_probe(cfg):
     if not cfg.probe_suite:
         return None
     from upathfinder.eval.evaluate import resolve_suite
-    from upathfinder.nn.probe import PlanningProbe
 
     suite, _ = resolve_suite(cfg.probe_suite)
     suite = suite.select(per_topology=cfg.probe_per_topology, from_end=cfg.probe_tasks == "last")
