@@ -92,6 +92,25 @@ def test_probe_scores_exact_cf_as_optimal_and_ones_as_astar():
     assert ws[0] == 1.0 and ws[1:] == sorted(ws[1:])
 
 
+def test_probe_per_topology_equals_a_probe_of_that_topology_alone():
+    a, b = _probe_suite(8), _probe_suite(8, size=16)
+    b = Suite(b.maps[::-1].copy(), b.starts[::-1].copy(), b.goals[::-1].copy(), np.array(["u"] * 8),
+              b.cost[::-1].copy())
+    both = Suite(np.concatenate([a.maps, b.maps]), np.concatenate([a.starts, b.starts]),
+                 np.concatenate([a.goals, b.goals]), np.concatenate([a.topology, b.topology]),
+                 np.concatenate([a.cost, b.cost]))
+    rng = np.random.default_rng(0)
+    cf = np.clip(rng.uniform(0.6, 1.0, both.maps.shape), 0, 1)
+    out = PlanningProbe(both)(cf)
+    assert sorted(out["per_topology"]) == ["t", "u"]
+    for name, part, cf_part in (("t", a, cf[:8]), ("u", b, cf[8:])):
+        alone = PlanningProbe(part)(cf_part)
+        got = out["per_topology"][name]
+        for key in ("optimal_found", "cost_ratio_mean", "exp_ratio_mean", "n", "wastar_optimal_found", "above"):
+            assert got[key] == alone[key], (name, key)
+        assert "per_topology" not in got
+
+
 def test_score_does_not_rank_a_checkpoint_that_stays_at_astar():
     from upathfinder.nn.probe import probe_score
 

@@ -32,11 +32,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from upathfinder.cli.common import at_least, output_file
-    from upathfinder.maps.registry import NAMES, TRAINING, UPF
+    from upathfinder.maps.registry import NAMES, STRUCTURED, TRAINING, UPF
 
     if args.maps_command == "list":
-        extra = [n for n in NAMES if n not in TRAINING and n not in UPF]
+        extra = [n for n in NAMES if n not in TRAINING and n not in UPF and n not in STRUCTURED]
         print("training: " + ", ".join(TRAINING))
+        print("structured (training): " + ", ".join(STRUCTURED))
         print("upf:      " + ", ".join(UPF))
         print("other:    " + ", ".join(extra))
         return 0

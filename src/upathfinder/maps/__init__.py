@@ -6,6 +6,15 @@ Example:
     ((64, 64), 10)
 """
 
-from upathfinder.maps.registry import GENERATOR_VERSION, NAMES, TRAINING, UPF, generate, get_generator, parse_names
+from upathfinder.maps.registry import (
+    GENERATOR_VERSION,
+    NAMES,
+    STRUCTURED,
+    TRAINING,
+    UPF,
+    generate,
+    get_generator,
+    parse_names,
+)
 
-__all__ = ["GENERATOR_VERSION", "NAMES", "TRAINING", "UPF", "generate", "get_generator", "parse_names"]
+__all__ = ["GENERATOR_VERSION", "NAMES", "STRUCTURED", "TRAINING", "UPF", "generate", "get_generator", "parse_names"]

@@ -13,7 +13,7 @@ import numpy as np
 
 from upathfinder.errors import InputError
 
-__all__ = ["TRAINING", "UPF", "NAMES", "GENERATOR_VERSION", "get_generator", "generate", "as_rng",
+__all__ = ["TRAINING", "STRUCTURED", "UPF", "NAMES", "GENERATOR_VERSION", "get_generator", "generate", "as_rng",
            "parse_names"]
 
 #: Bumped whenever any generator's output for a given seed changes (recorded in suite files).
@@ -26,6 +26,12 @@ _SPECS: dict[str, str] = {
     "figures": "upathfinder.maps.training:figures",
     "beta-figures": "upathfinder.maps.training:beta_figures",
     "beta-figures-salt": "upathfinder.maps.training:beta_figures_salt",
+    # training families with long walls, rooms, corridors and caves (not UPF's generators; docs/maps.md)
+    "walls": "upathfinder.maps.structured:walls",
+    "rooms": "upathfinder.maps.structured:rooms",
+    "corridors": "upathfinder.maps.structured:corridors",
+    "caves": "upathfinder.maps.structured:caves",
+    "multiscale": "upathfinder.maps.structured:multiscale",
     # the ten UPF topologies
     "baldurs_gate": "upathfinder.maps.external:baldurs_gate",
     "dcaffo": "upathfinder.maps.procedural:dcaffo",
@@ -41,6 +47,8 @@ _SPECS: dict[str, str] = {
 
 #: The training generators (the paper's four; ``beta-figures-salt`` is registered too, see docs/maps.md).
 TRAINING: tuple[str, ...] = ("uniform", "beta", "figures", "beta-figures")
+#: The structured training families (``upathfinder.maps.structured``; the group name ``structured``).
+STRUCTURED: tuple[str, ...] = ("walls", "rooms", "corridors", "caves", "multiscale")
 #: The ten UPF topologies, in the paper's order.
 UPF: tuple[str, ...] = ("baldurs_gate", "dcaffo", "houseexpo", "masked_pyramid", "prim_maze", "street",
                         "perlin", "recursive_division", "rotational_symmetry", "tmp")
@@ -102,7 +110,8 @@ def generate(name: str, size: int,
 
 
 def parse_names(spec: str | list[str] | tuple[str, ...]) -> tuple[str, ...]:
-    """Parse ``"upf"``, ``"training"`` or a comma list of names (validated, order kept, duplicates dropped).
+    """Parse ``"upf"``, ``"training"``, ``"structured"`` or a comma list of names (validated, order kept,
+    duplicates dropped).
 
     Example:
         >>> parse_names("upf")[:2]
@@ -116,11 +125,12 @@ def parse_names(spec: str | list[str] | tuple[str, ...]) -> tuple[str, ...]:
         item = raw.strip()
         if not item:
             continue
-        group = {"upf": UPF, "training": TRAINING}.get(item.lower())
+        group = {"upf": UPF, "training": TRAINING, "structured": STRUCTURED}.get(item.lower())
         names = group if group is not None else (item,)
         for name in names:
             if name not in _SPECS:
-                raise InputError(f"unknown map generator {name!r}; valid: upf, training, {', '.join(NAMES)}")
+                raise InputError(f"unknown map generator {name!r}; valid: upf, training, structured, "
+                                 f"{', '.join(NAMES)}")
             if name not in out:
                 out.append(name)
     if not out:

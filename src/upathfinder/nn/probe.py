@@ -3,7 +3,9 @@
 The loss and planning quality disagree at small budgets (measured: validation loss falling while the share of
 optimal paths swung by 10-20 points), so a run is judged the way the report judges a planner: A* with
 h = h_oct / max(cf, 1e-9) against the A* baseline on the same tasks, and against the WA* frontier (w = 1.1 ... 10)
-interpolated at the model's expansions ratio. The baseline and the frontier are computed once per run.
+interpolated at the model's expansions ratio. The baseline and the frontier are computed once per run, for the
+whole slice and for each topology of it (``per_topology``: each topology against its own WA* curve), so a change
+of the training data shows where it helps and where it hurts.
 
 Example:
     >>> from upathfinder.io.suite import Suite
@@ -11,8 +13,9 @@ Example:
     >>> s = Suite(g, np.array([[0, 0], [1, 0]]), np.array([[0, 7], [1, 7]]), np.array(["a", "b"]),
     ...           np.array([7 + 6 * 2 ** 0.5, 5 + 6 * 2 ** 0.5]))
     >>> probe = PlanningProbe(s)
-    >>> probe.frontier[0][1]["exp_ratio_mean"], probe(np.ones((2, 8, 8)))["optimal_found"]
-    (1.0, 1.0)
+    >>> out = probe(np.ones((2, 8, 8)))
+    >>> probe.frontier[0][1]["exp_ratio_mean"], out["optimal_found"], sorted(out["per_topology"])
+    (1.0, 1.0, ['a', 'b'])
 """
 
 from __future__ import annotations
@@ -44,25 +47,38 @@ class PlanningProbe:
         self.base = astar_batch(s.maps, s.starts, s.goals, diagonal=s.diagonal)
         self.kept = keep_mask(s.starts, s.goals, self.base.cost, self.base.found)
         self.octile = octile_batch(s.maps.shape[1:], s.goals)
-        self.frontier: list[tuple[float, dict]] = [(1.0, self._score(self.base))]
-        for w in weights:
-            r = astar_batch(s.maps, s.starts, s.goals, weight=float(w), diagonal=s.diagonal)
-            self.frontier.append((float(w), self._score(r)))
+        self.topology_masks = {t: s.topology == t for t in s.topologies}
+        runs = [(1.0, self.base)] + [
+            (float(w), astar_batch(s.maps, s.starts, s.goals, weight=float(w), diagonal=s.diagonal))
+            for w in weights]
+        self.frontier: list[tuple[float, dict]] = [(w, self._score(r)) for w, r in runs]
+        self.topology_frontiers = {t: [(w, self._score(r, m)) for w, r in runs]
+                                   for t, m in self.topology_masks.items()}
 
-    def _score(self, r) -> dict:
+    def _score(self, r, select: np.ndarray | None = None) -> dict:
         cr, er, opt = task_ratios(r.cost, r.expansions, r.found, self.base.cost, self.base.expansions)
-        k = self.kept
+        k = self.kept if select is None else self.kept & select
         return aggregate(cr[k], er[k], opt[k], r.found[k])
+
+    @staticmethod
+    def _point(a: dict, frontier: list[tuple[float, dict]]) -> dict:
+        out = {"optimal_found": a["optimal_found"], "cost_ratio_mean": a["cost_ratio_mean"],
+               "exp_ratio_mean": a["exp_ratio_mean"], "failures": a["failures"], "n": a["n"]}
+        if not a["n"] or a["exp_ratio_mean"] is None:  # a topology whose tasks were all dropped or failed
+            out.update({"wastar_optimal_found": None, "wastar_cost_ratio": None, "above_optimal": False,
+                        "above_cost": False, "above": False})
+            return out
+        out.update(verdict(a, frontier))
+        return out
 
     def __call__(self, cf: np.ndarray) -> dict:
         """Metrics of A* guided by ``cf`` (N, H, W), aligned with the suite's tasks, and the frontier verdict."""
         h = self.octile / np.maximum(np.asarray(cf, dtype=np.float64), 1e-9)
         s = self.suite
         r = astar_batch(s.maps, s.starts, s.goals, heuristics=h, diagonal=s.diagonal)
-        a = self._score(r)
-        out = {"optimal_found": a["optimal_found"], "cost_ratio_mean": a["cost_ratio_mean"],
-               "exp_ratio_mean": a["exp_ratio_mean"], "failures": a["failures"], "n": a["n"]}
-        out.update(verdict(a, self.frontier))
+        out = self._point(self._score(r), self.frontier)
+        out["per_topology"] = {t: self._point(self._score(r, m), self.topology_frontiers[t])
+                               for t, m in self.topology_masks.items()}
         return out
 
 
