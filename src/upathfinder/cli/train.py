@@ -50,9 +50,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--no-skips", dest="skips", action="store_false", help="TransPath (no skip connections)")
     m.add_argument("--skip-gate", action="store_true", help="zero-initialised learnable scalar per skip")
     m.add_argument("--no-mask", action="store_true", help="ablation: plain MSE over all cells")
-    m.add_argument("--loss", choices=["l2", "l2+inv-cf", "l2-asym"],
+    m.add_argument("--loss", choices=["l2", "l2+inv-cf", "l2-asym", "l2+rank"],
                    help="l2 (default, the paper's) | l2+inv-cf: half weighted by 1/max(cf*, 0.05) | l2-asym: "
-                        "under-predicted cf (h too high) weighs --asym-weight times more")
+                        "under-predicted cf (h too high) weighs --asym-weight times more | l2+rank: plus a "
+                        "successor-ranking term weighted by --rank-weight")
+    m.add_argument("--rank-weight", type=float, help="weight of the ranking term of l2+rank (default 0.05)")
     m.add_argument("--asym-weight", type=float, help="weight of an under-predicted cf in l2-asym (default 4)")
     m.add_argument("--octile-plane", action="store_true",
                    help="extra input plane: octile distance to the goal (computed inside the net)")

@@ -204,7 +204,7 @@ def train(cfg: TrainConfig) -> dict:
                 x = x.contiguous(memory_format=torch.channels_last)
             with autocast_context(device, cfg.bf16):
                 pred = mod(x)[:, 0]
-            loss = cf_loss(pred, y, m, cfg.loss, cfg.no_mask, cfg.asym_weight)
+            loss = cf_loss(pred, y, m, cfg.loss, cfg.no_mask, cfg.asym_weight, inputs=x, rank_weight=cfg.rank_weight)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             if not update:

@@ -21,7 +21,7 @@ RUN_CONTROL_FIELDS = frozenset({"out", "resume", "device", "num_workers", "check
 #: Fields that change the arithmetic but not the recipe: a resumed run may change them (a CPU without native
 #: bf16 would run a bf16 recipe ~12x slower); the log records the change, and bit-exact resume ends there.
 PRECISION_FIELDS = frozenset({"bf16", "compile"})
-LOSSES = ("l2", "l2+inv-cf", "l2-asym")
+LOSSES = ("l2", "l2+inv-cf", "l2-asym", "l2+rank")
 
 
 def _h(text: str, default=None, **kw):
@@ -65,10 +65,15 @@ class TrainConfig:
     no_mask: bool = _h("ablation: plain MSE over all cells instead of the masked L2", False)
     loss: str = _h("'l2' (the paper's masked L2) | 'l2+inv-cf': half that, half an L2 weighted by 1 / max(cf*, "
                    "0.05) over reachable cells (A*'s expansions follow the relative error of h = h_oct / cf) "
-                   "| 'l2-asym': cells where cf < cf* (h overestimates: suboptimal paths) weigh asym_weight times more",
+                   "| 'l2-asym': cells where cf < cf* (h overestimates: suboptimal paths) weigh asym_weight times more "
+                   "| 'l2+rank': the L2 plus rank_weight x a successor-ranking term (at every cell the successors on "
+                   "an optimal path must rank first under c + h_oct / cf, keeping half of each true gap: "
+                   "upathfinder.nn.validate.successor_rank_loss)",
                    "l2")
     asym_weight: float = _h("weight of an under-predicted cf in the 'l2-asym' loss (gradient descent "
                             "settles at the w / (1 + w) expectile of cf*)", 4.0)
+    rank_weight: float = _h("weight of the successor-ranking term in the 'l2+rank' loss (its unit is cost^2, "
+                            "the L2's cf^2: 0.05 makes the two comparable at the start of a run)", 0.05)
     octile_plane: bool = _h("extra input plane: octile distance to the goal / max(H, W), computed in the net", False)
     ema_decay: float = _h("exponential moving average of the weights (0 = off); validation, the planning probe "
                           "and the saved weights use the average", 0.0)
@@ -142,6 +147,8 @@ class TrainConfig:
             raise InputError(f"TrainConfig: threads={self.threads} must be >= 1")
         if self.probe_tasks not in ("first", "last"):
             raise InputError(f"TrainConfig: probe_tasks={self.probe_tasks!r} (use first or last)")
+        if not (math.isfinite(self.rank_weight) and self.rank_weight > 0):
+            raise InputError(f"TrainConfig: rank_weight={self.rank_weight} must be a finite number > 0")
         if not self.asym_weight > 0:
             raise InputError(f"TrainConfig: asym_weight={self.asym_weight} must be > 0")
         if not 0.0 <= self.probe_min_saving < 1.0:
