@@ -4,11 +4,15 @@ Reads ``training/<run>/metrics.jsonl`` (the ``val`` events a run with ``--probe-
 ``docs/img/training_curves.png`` (optimal found, cost ratio and expansions ratio against samples seen, with the WA*
 curve's optimal-found and cost values at each checkpoint's expansions ratio, and the optimal-found margin over
 that curve; the untrained step-0 point is left out of the figure) and prints a Markdown table of every
-checkpoint (for docs/models.md).
+checkpoint (for docs/models.md). With ``--per-topology FILE`` it also draws each UPF topology against its own
+WA* curve (runs whose probe logged ``per_topology``): the optimal-found margin and the expansions ratio per
+topology, so a change of the training data shows where it helps; and prints each run's per-topology table at
+its best-ranked checkpoint.
 
 Usage::
 
     python scripts/training_curves.py [training/run-a training/run-b ...] [--out docs/img/training_curves.png]
+        [--per-topology docs/img/training_topologies.png]
 """
 
 from __future__ import annotations
@@ -109,10 +113,79 @@ def plot(runs: dict[str, list[dict]], out: Path, title: str) -> None:
     plt.close(fig)
 
 
+def _margin(p: dict) -> float | None:
+    if p.get("wastar_optimal_found") is None:
+        return None
+    return 100 * (p["optimal_found"] - p["wastar_optimal_found"])
+
+
+def plot_topologies(runs: dict[str, list[dict]], out: Path, title: str) -> bool:
+    """Per-topology margins and expansions against samples; False when no run logged per-topology metrics."""
+    runs = {k: [r for r in v if r["samples"] > 0 and "per_topology" in r["plan"]] for k, v in runs.items()}
+    runs = {k: v for k, v in runs.items() if v}
+    if not runs:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from upathfinder.io.atomic import atomic_open
+
+    topos = list(next(iter(runs.values()))[0]["plan"]["per_topology"])
+    cols = 5
+    rows = -(-len(topos) // cols)
+    fig, axes = plt.subplots(2 * rows, cols, figsize=(4 * cols, 3.0 * 2 * rows), squeeze=False)
+    for t, topo in enumerate(topos):
+        am, ae = axes[2 * (t // cols), t % cols], axes[2 * (t // cols) + 1, t % cols]
+        for i, (name, recs) in enumerate(runs.items()):
+            pts = [(r["samples"], r["plan"]["per_topology"].get(topo)) for r in recs]
+            pts = [(x, p) for x, p in pts if p is not None and p.get("exp_ratio_mean") is not None]
+            m = [(x, _margin(p)) for x, p in pts if _margin(p) is not None]
+            am.plot([a for a, _ in m], [b for _, b in m], "o-", color=f"C{i}", ms=3, label=name)
+            ae.plot([x for x, _ in pts], [100 * p["exp_ratio_mean"] for _, p in pts], "o-", color=f"C{i}", ms=3)
+        am.axhline(0, color="grey", lw=0.8)
+        am.set_title(f"{topo}: optimal found - WA* there, points", fontsize=8)
+        ae.set_title(f"{topo}: expansions ratio, %", fontsize=8)
+        ae.axhline(100, color="grey", lw=0.8)
+        for ax in (am, ae):
+            ax.grid(alpha=0.3)
+            ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=6, loc="lower left")
+    fig.suptitle(f"Each topology against its own WA* curve during training ({title})")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_open(out, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=100)
+    plt.close(fig)
+    return True
+
+
+def topology_table(runs: dict[str, list[dict]]) -> str:
+    """Per-topology metrics of each run at its best-ranked probe checkpoint (the highest score)."""
+    lines = []
+    for name, recs in runs.items():
+        recs = [r for r in recs if "per_topology" in r["plan"]]
+        if not recs:
+            continue
+        best = max(recs, key=lambda r: (r["plan"].get("score", -1.0), -r["step"]))
+        lines += [f"\n{name} at {best['samples']:,} samples (score {best['plan'].get('score', -1):.3f}):",
+                  "| topology | optimal found, % | WA* there, % | cost ratio, % | WA* there, % | expansions ratio, % |",
+                  "|---|---|---|---|---|---|"]
+        for topo, p in best["plan"]["per_topology"].items():
+            def pct(x):
+                return "—" if x is None else f"{100 * x:.2f}"
+            lines.append(f"| {topo} | {pct(p['optimal_found'])} | {pct(p['wastar_optimal_found'])} | "
+                         f"{pct(p['cost_ratio_mean'])} | {pct(p['wastar_cost_ratio'])} | {pct(p['exp_ratio_mean'])} |")
+    return "\n".join(lines)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="*", type=Path, help="run folders (default: every training/*/ with a log)")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "img" / "training_curves.png")
+    ap.add_argument("--per-topology", type=Path, default=None,
+                    help="also draw each topology against its own WA* curve into this PNG")
     a = ap.parse_args()
     dirs = a.runs or sorted(p.parent for p in (ROOT / "training").glob("*/metrics.jsonl"))
     runs = {d.name: read_run(d) for d in dirs}
@@ -121,8 +194,15 @@ def main() -> int:
         print("no probe records found", file=sys.stderr)
         return 1
     probes = {probe_desc(d) for d in dirs if d.name in runs}
-    plot(runs, a.out, probes.pop() if len(probes) == 1 else "the probe tasks differ between runs: compare within one")
+    title = probes.pop() if len(probes) == 1 else "the probe tasks differ between runs: compare within one"
+    plot(runs, a.out, title)
     print(table(runs))
+    if a.per_topology is not None:
+        if plot_topologies(runs, a.per_topology, title):
+            print(topology_table(runs))
+            print(f"\nwrote {a.per_topology}", file=sys.stderr)
+        else:
+            print("no run logged per-topology probe metrics", file=sys.stderr)
     print(f"\nwrote {a.out}", file=sys.stderr)
     return 0
 
