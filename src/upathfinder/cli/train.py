@@ -61,6 +61,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--ema-decay", type=float,
                    help="weight averaging for validation and the saved weights (default 0 = off)")
     m.add_argument("--warm-start", help="'transpath' or a weights path")
+    m.add_argument("--teacher", help="distil from these weights (a shipped name or a .safetensors path)")
+    m.add_argument("--teacher-share", type=float,
+                   help="share of the teacher's cf in the target, the rest cf* (default 0.5)")
     m.add_argument("--hidden", type=int, help="width (default 64)")
     m.add_argument("--stages", type=int, help="down/up stages (default log2(size/8))")
     m.add_argument("--attn-blocks", type=int, help="transformer blocks (default 4)")

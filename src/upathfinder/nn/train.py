@@ -104,6 +104,33 @@ def _build_model(cfg: TrainConfig) -> UPathNet:
 
 
 
+def _load_teacher(cfg: TrainConfig, device: torch.device):
+    """The distillation teacher (eval mode, no gradients), or None."""
+    if not cfg.teacher:
+        return None
+    teacher = load_model(cfg.teacher).to(device).eval()
+    for p in teacher.parameters():
+        p.requires_grad_(False)
+    return teacher
+
+
+def distill_target(y: torch.Tensor, teacher, x: torch.Tensor, share: float, device: torch.device,
+                   bf16: bool) -> torch.Tensor:
+    """``(1 - share) * cf* + share * teacher(x)``: the exact label blended with the teacher's prediction.
+
+    Example:
+        >>> class Half(torch.nn.Module):
+        ...     def forward(self, x):
+        ...         return torch.full_like(x[:, :1], 0.5)
+        >>> y = torch.ones(1, 2, 2); x = torch.zeros(1, 2, 2, 2)
+        >>> distill_target(y, Half(), x, 0.5, torch.device("cpu"), False).tolist()
+        [[[0.75, 0.75], [0.75, 0.75]]]
+    """
+    with torch.no_grad(), autocast_context(device, bf16):
+        t = teacher(x)[:, 0].float()
+    return (1.0 - share) * y + share * t
+
+
 # ------------------------------------------------------------------------------------------------------ the
 # loop
 
@@ -153,6 +180,7 @@ def train(cfg: TrainConfig) -> dict:
             _log(f"no checkpoint at {ckpt_path}; starting fresh")
         if cfg.threads is not None:
             torch.set_num_threads(int(cfg.threads))
+        teacher = _load_teacher(cfg, device)  # before OUT exists: an unknown teacher leaves nothing behind
         if dd.main:
             created = not out.exists()
             out.mkdir(parents=True, exist_ok=True)
@@ -202,6 +230,8 @@ def train(cfg: TrainConfig) -> dict:
             m = m.to(device, non_blocking=True)
             if use_cl:
                 x = x.contiguous(memory_format=torch.channels_last)
+            if teacher is not None:
+                y = distill_target(y, teacher, x, cfg.teacher_share, device, cfg.bf16)
             with autocast_context(device, cfg.bf16):
                 pred = mod(x)[:, 0]
             loss = cf_loss(pred, y, m, cfg.loss, cfg.no_mask, cfg.asym_weight, inputs=x, rank_weight=cfg.rank_weight)

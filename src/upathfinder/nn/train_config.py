@@ -79,6 +79,10 @@ class TrainConfig:
                           "and the saved weights use the average", 0.0)
     warm_start: str | None = _h("None | 'transpath' | a weights path: initial weights (skip gates at 0)",
                                 None)
+    teacher: str | None = _h("distillation teacher (a shipped weights name or a .safetensors path): each batch's "
+                             "target becomes (1 - teacher_share) x cf* + teacher_share x the teacher's cf "
+                             "(eval mode, no gradients); validation still scores against cf*", None)
+    teacher_share: float = _h("share of the teacher's cf in the distillation target", 0.5)
     bf16: bool | None = _h("bf16 autocast (CUDA AMP / CPU autocast); None = auto: on for CUDA GPUs with bf16 and CPUs "
                            "with AMX / AVX512-BF16 (faster there, docs/benchmarks.md), off elsewhere (emulated: "
                            "~12x slower)", None)
@@ -147,6 +151,8 @@ class TrainConfig:
             raise InputError(f"TrainConfig: threads={self.threads} must be >= 1")
         if self.probe_tasks not in ("first", "last"):
             raise InputError(f"TrainConfig: probe_tasks={self.probe_tasks!r} (use first or last)")
+        if not (math.isfinite(self.teacher_share) and 0.0 < self.teacher_share <= 1.0):
+            raise InputError(f"TrainConfig: teacher_share={self.teacher_share} must be in (0, 1]")
         if not (math.isfinite(self.rank_weight) and self.rank_weight > 0):
             raise InputError(f"TrainConfig: rank_weight={self.rank_weight} must be a finite number > 0")
         if not self.asym_weight > 0:
