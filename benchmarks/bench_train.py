@@ -11,6 +11,7 @@ median over rounds. A step = labelling (when inline) + forward + masked L2 + bac
 Usage::
 
     python benchmarks/bench_train.py [--steps 6] [--rounds 2] [--compile] [--no-write]
+    python benchmarks/bench_train.py --arch-compare [--steps 2] [--rounds 5]   # TransPath vs compact, 1 thread
 
 Only ratios measured in one run compare: the load average at the start and end is recorded.
 """
@@ -29,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import demote, load_average, stamp, write_section  # noqa: E402
 
 BASE = dict(bf16=None, threads=2, batch=64, channels_last=False, worker=False, hidden=64, octile=False,
-            compile=False)
+            compile=False, arch="transpath", skips=True)
 
 
 def _flags() -> str:
@@ -43,14 +44,16 @@ class _Setting:
     def __init__(self, label: str, **kw):
         from upathfinder.dataset import LabelledDataset
         from upathfinder.nn.data import BatchDataset
-        from upathfinder.nn.model import ModelConfig, UPathNet
+        from upathfinder.nn.model import ModelConfig
+        from upathfinder.nn.nets import build_model
 
         self.label = label
         self.kw = dict(BASE, **kw)
         k = self.kw
         torch.manual_seed(0)
-        self.model = UPathNet(ModelConfig(hidden=k["hidden"], stages=3, skips=True, norm_groups=min(32, k["hidden"]),
-                                          octile_plane=k["octile"]))
+        self.config = ModelConfig(arch=k["arch"], hidden=k["hidden"], stages=3, skips=k["skips"],
+                                  norm_groups=min(32, k["hidden"]), octile_plane=k["octile"])
+        self.model = build_model(self.config)
         mf = torch.channels_last if k["channels_last"] else torch.contiguous_format
         self.model.to(memory_format=mf).train()
         self.net = torch.compile(self.model) if k["compile"] else self.model
@@ -96,11 +99,60 @@ class _Setting:
         self.samples.append(steps * self.kw["batch"] / (time.perf_counter() - t0))
 
 
+def _interleave(settings: list[_Setting], rounds: int, steps: list[int]) -> tuple[str, str]:
+    """Time setting k for ``steps[k]`` steps once per round, rounds interleaved; the load average before and after."""
+    load0 = load_average()
+    for r in range(rounds):
+        for s, n in zip(settings, steps, strict=True):
+            s.run(n)
+            print(f"round {r + 1}/{rounds}  {s.label:70s} {s.samples[-1]:7.1f} samples/s", flush=True)
+    return load0, load_average()
+
+
+def _arch_compare(a: argparse.Namespace, prec: str) -> int:
+    from upathfinder.nn.flops import count_flops, count_train_flops
+    from upathfinder.nn.model import count_parameters
+
+    # The compact net is ~5x faster a step: more of its steps keep each timed stretch about as long.
+    settings = [_Setting(f"TransPath net (the shipped default's: hidden 64, 3 stages, 4 attention blocks), {prec}",
+                         threads=1, skips=False),
+                _Setting(f"compact net (widths 16-32-48-64, 4 attention blocks, skips), {prec}", threads=1,
+                         arch="compact")]
+    steps = [a.steps, a.steps * 5]
+    load0, load1 = _interleave(settings, a.rounds, steps)
+    base = settings[0]
+    ratios = [c / b for b, c in zip(base.samples, settings[1].samples, strict=True)]
+    lines = ["# Training throughput: compact net vs the TransPath net (`benchmarks/bench_train.py --arch-compare`)",
+             "", f"{stamp()} CPU flags: {_flags()}. torch {torch.__version__}, 1 thread each, batch 64, Adam, "
+             f"masked L2, labels built inline (as `upathfinder train` on a CPU). Load average {load0} at the start, "
+             f"{load1} at the end (the benchmark alone keeps about 1 busy: more means other jobs shared the CPU, "
+             f"and then only the ratio compares). {a.rounds} interleaved rounds (TransPath {steps[0]} timed steps, "
+             f"compact {steps[1]}, after an untimed step each); median over rounds, ratio = median of the per-round "
+             f"ratios.", "",
+             "| network | parameters | forward GFLOP / 64x64 sample | training step GFLOP / sample | samples/s | "
+             "ratio |", "|---|---|---|---|---|---|"]
+    for s in settings:
+        m = s.model
+        lines.append(f"| {s.label} | {count_parameters(m):,} | {count_flops(m) / 1e9:.3f} | "
+                     f"{count_train_flops(m) / 1e9:.3f} | {statistics.median(s.samples):.2f} | "
+                     + ("1.00x" if s is base else f"{statistics.median(ratios):.2f}x "
+                        f"(rounds: {', '.join(f'{r:.2f}' for r in ratios)})") + " |")
+    text = "\n".join(lines)
+    print(text)
+    if not a.no_write:
+        write_section("train-compact", demote(text))
+        print("wrote the train-compact section of docs/benchmarks.md")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=6, help="timed steps per setting and round")
     ap.add_argument("--rounds", type=int, default=2, help="interleaved rounds")
     ap.add_argument("--compile", action="store_true", help="also time torch.compile (slow to compile)")
+    ap.add_argument("--arch-compare", action="store_true",
+                    help="only the two architectures at 1 thread (the shipped default's TransPath net vs the compact "
+                         "net); writes the train-compact section")
     ap.add_argument("--no-write", action="store_true", help="print only")
     a = ap.parse_args()
     from upathfinder.nn.infer import cpu_has_native_bf16
@@ -108,6 +160,8 @@ def main() -> int:
     native = bool(cpu_has_native_bf16())
     BASE["bf16"] = native
     prec = "bf16" if native else "fp32"
+    if a.arch_compare:
+        return _arch_compare(a, prec)
     settings = [_Setting(f"base ({prec}, 2 threads, batch 64, contiguous, inline labels, hidden 64)")]
     settings.append(_Setting("fp32" if native else "bf16 (emulated)", bf16=not native))
     settings += [_Setting("1 thread", threads=1), _Setting("batch 32", batch=32), _Setting("batch 128", batch=128),
@@ -115,12 +169,7 @@ def main() -> int:
                  _Setting("hidden 32", hidden=32), _Setting("octile plane", octile=True)]
     if a.compile:
         settings.append(_Setting("torch.compile", compile=True))
-    load0 = load_average()
-    for r in range(a.rounds):
-        for s in settings:
-            s.run(a.steps)
-            print(f"round {r + 1}/{a.rounds}  {s.label:70s} {s.samples[-1]:7.1f} samples/s", flush=True)
-    load1 = load_average()
+    load0, load1 = _interleave(settings, a.rounds, [a.steps] * len(settings))
     base = statistics.median(settings[0].samples)
     lines = ["# Training throughput (`benchmarks/bench_train.py`)", "",
              f"{stamp()} CPU flags: {_flags()}. Load average {load0} at the start, {load1} at the end "

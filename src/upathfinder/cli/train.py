@@ -59,7 +59,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--ema-decay", type=float,
                    help="weight averaging for validation and the saved weights (default 0 = off)")
     m.add_argument("--warm-start", help="'transpath' or a weights path")
-    m.add_argument("--hidden", type=int, help="width (default 64)")
+    m.add_argument("--arch", choices=["transpath", "compact"],
+                   help="transpath (default: TransPath / UPath) | compact: thin U-Net, 1/10 of the FLOPs")
+    m.add_argument("--hidden", type=int, help="width (default 64; compact: width at the bottleneck)")
+    m.add_argument("--base-width", type=int, help="compact: channels at full resolution (default 16)")
+    m.add_argument("--level-blocks", type=int, help="compact: conv blocks per resolution level (default 1)")
     m.add_argument("--stages", type=int, help="down/up stages (default log2(size/8))")
     m.add_argument("--attn-blocks", type=int, help="transformer blocks (default 4)")
     m.add_argument("--heads", type=int, help="attention heads (default 4)")

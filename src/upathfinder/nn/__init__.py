@@ -6,13 +6,17 @@ Example:
     3
 """
 
+from upathfinder.nn.compact import CompactNet
 from upathfinder.nn.infer import make_input, predict_cf
 from upathfinder.nn.model import ModelConfig, UPathNet, count_parameters, from_transpath
+from upathfinder.nn.nets import build_model
 from upathfinder.nn.weights import list_shipped, load_model, read_meta, save_model
 
 __all__ = [
+    "CompactNet",
     "ModelConfig",
     "UPathNet",
+    "build_model",
     "count_parameters",
     "from_transpath",
     "list_shipped",

@@ -68,7 +68,7 @@ class _GraphPos(nn.Module):
 
 
 def graph_model(model: nn.Module) -> nn.Module:
-    """A copy of ``model`` in eval mode whose positional embeddings compute their grid in the graph.
+    """A copy of ``model`` in eval mode whose positional embeddings (TransPath's) compute their grid in the graph.
 
     Example:
         >>> from upathfinder.nn.model import ModelConfig, UPathNet
@@ -78,8 +78,9 @@ def graph_model(model: nn.Module) -> nn.Module:
         True
     """
     g = copy.deepcopy(model).eval()
-    g.pos = _GraphPos(g.pos.linear)
-    g.decoder_pos = _GraphPos(g.decoder_pos.linear)
+    if model.config.arch == "transpath":  # the compact net has no absolute position: nothing to rebuild
+        g.pos = _GraphPos(g.pos.linear)
+        g.decoder_pos = _GraphPos(g.decoder_pos.linear)
     return g
 
 
@@ -92,10 +93,11 @@ def _load(model):
 
 
 def onnx_bytes(model, size: int = 64) -> bytes:
-    """The serialised ONNX graph of ``model`` (a UPathNet or a weights name), traced at ``size`` x ``size``.
+    """The serialised ONNX graph of ``model`` (a cf network or a weights name), traced at ``size`` x ``size``.
 
     Args:
-        model: a :class:`~upathfinder.nn.model.UPathNet` or a weights name / path.
+        model: a :class:`~upathfinder.nn.model.UPathNet` or :class:`~upathfinder.nn.compact.CompactNet`, or a
+            weights name / path.
         size: side of the example map used to trace (a multiple of ``2 ** stages``); the graph accepts any
             batch and any multiple-of-``2 ** stages`` height and width.
 
@@ -149,7 +151,7 @@ def export_onnx(model, out: str | os.PathLike, size: int = 64, weights_name: str
     """Write the cf network as ``out`` (ONNX) and ``out`` with ``.json`` (sidecar), both atomically.
 
     Args:
-        model: a :class:`~upathfinder.nn.model.UPathNet` or a weights name / path (then also the sidecar's
+        model: a cf network (``UPathNet`` or ``CompactNet``) or a weights name / path (then also the sidecar's
             ``weights``).
         out: output ``.onnx`` path (its folder must exist).
         size: trace size (see :func:`onnx_bytes`).

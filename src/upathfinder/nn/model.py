@@ -32,21 +32,32 @@ from torch import nn
 
 from upathfinder.errors import InputError
 
-__all__ = ["ModelConfig", "UPathNet", "build_pos_grid", "from_transpath", "count_parameters", "octile_plane"]
+__all__ = ["ModelConfig", "UPathNet", "ARCHS", "build_pos_grid", "from_transpath", "count_parameters", "octile_plane",
+           "check_input", "with_planes"]
+
+#: Network families a :class:`ModelConfig` can describe (``upathfinder.nn.nets.build_model`` builds them).
+ARCHS = ("transpath", "compact")
 
 
 @dataclass
 class ModelConfig:
-    """Architecture of :class:`UPathNet`. Defaults = the released TransPath cf model at 64x64.
+    """Architecture of the cf network. Defaults = the released TransPath cf model at 64x64.
+
+    ``arch`` picks the family: ``"transpath"`` (:class:`UPathNet`; sidecars written before the field existed
+    mean it) or ``"compact"`` (:class:`upathfinder.nn.compact.CompactNet`, the CPU-sized U-Net). Fields marked
+    "transpath" or "compact" in their help apply to that family only.
 
     Example:
         >>> cfg = ModelConfig(skips=True, skip_gate=True)
         >>> ModelConfig.from_dict(cfg.to_dict()) == cfg
         True
+        >>> ModelConfig.from_dict({"hidden": 64}).arch   # an old sidecar without the field
+        'transpath'
     """
 
     hidden: int = field(default=64, metadata={
-        "help": "channels everywhere (conv features and transformer width)"})
+        "help": "channels everywhere (conv features and transformer width); compact: channels at the bottleneck "
+                "(transformer width), a multiple of 8"})
     stages: int = field(default=3, metadata={
         "help": "down/up-sampling stages; 3 gives an 8x8 bottleneck at 64x64 (use 4 at 128x128 to keep 8x8)"})
     attn_blocks: int = field(default=4, metadata={
@@ -55,22 +66,43 @@ class ModelConfig:
     dropout: float = field(default=0.15, metadata={
         "help": "dropout in ResNet blocks, attention output and MLP"})
     skips: bool = field(default=False, metadata={
-        "help": "UPath long skip connections encoder -> decoder (False = exactly TransPath)"})
+        "help": "UPath long skip connections encoder -> decoder (False = exactly TransPath; compact: its U-Net "
+                "skips, False only as an ablation)"})
     skip_gate: bool = field(default=False, metadata={
-        "help": "multiply each skip by a learnable scalar initialised to 0 (exact TransPath warm start)"})
+        "help": "transpath: multiply each skip by a learnable scalar initialised to 0 (exact TransPath warm start)"})
     in_channels: int = field(default=2, metadata={"help": "input planes: obstacle map and goal one-hot"})
     octile_plane: bool = field(default=False, metadata={
         "help": "append a plane computed from the goal plane: octile distance to the goal / max(H, W), so the "
                 "net learns the correction rather than the distance (input stays (N, in_channels, H, W))"})
-    norm_groups: int = field(default=32, metadata={"help": "GroupNorm groups (must divide hidden)"})
+    norm_groups: int = field(default=32, metadata={
+        "help": "transpath: GroupNorm groups (must divide hidden); compact uses groups of 8 channels"})
     pos_size: int = field(default=8, metadata={
-        "help": "side of the stored positional grid (TransPath: 8); other bottleneck sizes recompute it"})
+        "help": "transpath: side of the stored positional grid (TransPath: 8); other bottleneck sizes recompute it "
+                "(compact has no absolute position)"})
+    arch: str = field(default="transpath", metadata={
+        "help": "network family: 'transpath' (UPathNet: TransPath / UPath) or 'compact' (a thin U-Net with "
+                "attention at the bottleneck, 1/10 of the FLOPs; docs/models.md)"})
+    base_width: int = field(default=16, metadata={
+        "help": "compact: channels at full resolution; the width grows linearly to hidden at the bottleneck "
+                "(multiples of 8)"})
+    level_blocks: int = field(default=1, metadata={
+        "help": "compact: residual conv3x3 blocks per resolution level, in the encoder and in the decoder each"})
 
     def __post_init__(self) -> None:
-        if self.hidden <= 0 or self.hidden % self.heads:
+        if self.arch not in ARCHS:
+            raise InputError(f"ModelConfig: arch={self.arch!r} (use one of {', '.join(ARCHS)})")
+        if self.heads < 1 or self.hidden <= 0 or self.hidden % self.heads:
             raise InputError(f"ModelConfig: hidden={self.hidden} must be a positive multiple of "
                              f"heads={self.heads}")
-        if self.hidden % self.norm_groups:
+        if self.arch == "compact":
+            if self.hidden % 8 or self.base_width < 8 or self.base_width % 8:
+                raise InputError(f"ModelConfig: compact widths must be positive multiples of 8 "
+                                 f"(hidden={self.hidden}, base_width={self.base_width})")
+            if self.level_blocks < 1:
+                raise InputError(f"ModelConfig: level_blocks={self.level_blocks} must be >= 1")
+            if self.skip_gate:
+                raise InputError("ModelConfig: skip_gate is for TransPath warm starts; arch 'compact' has none")
+        elif self.hidden % self.norm_groups:
             raise InputError(f"ModelConfig: norm_groups={self.norm_groups} must divide hidden={self.hidden}")
         if self.stages < 0 or self.attn_blocks < 0 or self.in_channels < 1 or self.pos_size < 1:
             raise InputError(f"ModelConfig: bad sizes stages={self.stages} attn_blocks={self.attn_blocks} "
@@ -138,6 +170,38 @@ def octile_plane(goal: torch.Tensor) -> torch.Tensor:
     lo = torch.minimum(dr, dc)
     d = (2.0 ** 0.5 - 1.0) * lo + torch.maximum(dr, dc)
     return (d / float(max(h, w)))[:, None]
+
+
+def check_input(cfg: ModelConfig, x: torch.Tensor, net: str = "UPathNet") -> None:
+    """Raise :class:`InputError` unless ``x`` is ``(N, in_channels, H, W)`` with sides multiples of ``2**stages``.
+
+    The one input rule of every cf network (``net`` names it in the message).
+
+    Example:
+        >>> check_input(ModelConfig(), torch.zeros(1, 3, 64, 64))
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: UPathNet: input shape (1, 3, 64, 64) is not (N, 2, H, W)
+    """
+    if x.ndim != 4 or x.shape[1] != cfg.in_channels:
+        raise InputError(f"{net}: input shape {tuple(x.shape)} is not (N, {cfg.in_channels}, H, W)")
+    m = 2 ** cfg.stages
+    h, w = x.shape[2], x.shape[3]
+    if h % m or w % m or h == 0 or w == 0:
+        raise InputError(f"{net}: input size {h}x{w} is not a multiple of 2**stages = {m} "
+                         f"(config stages={cfg.stages})")
+
+
+def with_planes(cfg: ModelConfig, x: torch.Tensor) -> torch.Tensor:
+    """The network's input: ``x`` plus, with ``cfg.octile_plane``, the octile plane of its goal plane (plane 1).
+
+    Example:
+        >>> with_planes(ModelConfig(octile_plane=True), torch.zeros(1, 2, 8, 8)).shape
+        torch.Size([1, 3, 8, 8])
+    """
+    if not cfg.octile_plane:
+        return x
+    return torch.cat([x, octile_plane(x[:, 1].float()).to(x.dtype)], dim=1)
 
 
 def _norm(channels: int, groups: int) -> nn.GroupNorm:
@@ -323,6 +387,9 @@ class UPathNet(nn.Module):
     def __init__(self, config: ModelConfig | None = None):
         super().__init__()
         self.config = cfg = config if config is not None else ModelConfig()
+        if cfg.arch != "transpath":
+            raise InputError(f"UPathNet builds arch 'transpath', not {cfg.arch!r} "
+                             f"(use upathfinder.nn.nets.build_model)")
         self.encoder = Encoder(cfg)
         self.pos = PosEmbeds(cfg.hidden, cfg.pos_size)
         self.transformer = SpatialTransformer(cfg)
@@ -343,21 +410,12 @@ class UPathNet(nn.Module):
             ...
             upathfinder.errors.InputError: UPathNet: input size 60x64 is not a multiple of 2**stages = 8 ...
         """
-        cfg = self.config
-        if x.ndim != 4 or x.shape[1] != cfg.in_channels:
-            raise InputError(f"UPathNet: input shape {tuple(x.shape)} is not (N, {cfg.in_channels}, H, W)")
-        m = 2 ** cfg.stages
-        h, w = x.shape[2], x.shape[3]
-        if h % m or w % m or h == 0 or w == 0:
-            raise InputError(f"UPathNet: input size {h}x{w} is not a multiple of 2**stages = {m} "
-                             f"(config stages={cfg.stages})")
+        check_input(self.config, x)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         self.check_input(x)
         cfg = self.config
-        if cfg.octile_plane:
-            x = torch.cat([x, octile_plane(x[:, 1].float()).to(x.dtype)], dim=1)
-        feats = self.encoder(x)
+        feats = self.encoder(with_planes(cfg, x))
         z = self.transformer(self.pos(feats[-1]))
         gates = getattr(self, "skip_gates", None)
         if cfg.skips:

@@ -64,7 +64,8 @@ from upathfinder.nn.checkpoint import (
 from upathfinder.nn.data import BatchDataset, rank_batches
 from upathfinder.nn.dist import _Dist, _GracefulStop
 from upathfinder.nn.infer import autocast_context, cpu_has_native_bf16
-from upathfinder.nn.model import UPathNet, count_parameters, from_transpath
+from upathfinder.nn.model import count_parameters, from_transpath
+from upathfinder.nn.nets import CfNet, build_model
 from upathfinder.nn.probe import make_probe, run_probe
 from upathfinder.nn.train_config import PRECISION_FIELDS, RUN_CONTROL_FIELDS, TrainConfig, default_lr
 from upathfinder.nn.validate import _Validator, cf_loss, masked_l2
@@ -91,8 +92,8 @@ def _loader(ds: BatchDataset, batches: list[list[int]], workers: int, pin: bool)
                                        generator=torch.Generator().manual_seed(0))
 
 
-def _build_model(cfg: TrainConfig) -> UPathNet:
-    model = UPathNet(cfg.model_config())
+def _build_model(cfg: TrainConfig) -> CfNet:
+    model = build_model(cfg.model_config())
     if cfg.warm_start:
         src = load_model(cfg.warm_start)
         try:
@@ -223,7 +224,7 @@ def train(cfg: TrainConfig) -> dict:
         ema = Ema(model, cfg.ema_decay) if cfg.ema_decay > 0 else None
         probe = make_probe(cfg) if dd.main else None
 
-        def eval_model() -> UPathNet:
+        def eval_model() -> CfNet:
             return ema.model if ema is not None else model
         info = {"rank0_device": str(device), "world": dd.world, "local_batch": local_bs, "lr": lr,
                 "lr_source": "given" if cfg.lr is not None else "8e-3 * min(1, batch/512)",

@@ -55,7 +55,12 @@ class TrainConfig:
     pct_start: float = _h("OneCycle warm-up fraction", 0.3)
     grad_clip: float = _h("max gradient norm (0 = off)", 1.0)
     max_steps: int | None = _h("cap on the total optimizer steps (the schedule is sized to it)", None)
-    hidden: int = _h("network width", 64)
+    arch: str = _h("network family: 'transpath' (UPathNet: TransPath / UPath, the paper's) | 'compact' (a thin "
+                   "U-Net with attention at the bottleneck, 1/10 of the FLOPs per sample; docs/models.md)",
+                   "transpath")
+    hidden: int = _h("network width (compact: width at the bottleneck, a multiple of 8)", 64)
+    base_width: int = _h("compact: channels at full resolution, growing linearly to hidden at the bottleneck", 16)
+    level_blocks: int = _h("compact: residual conv3x3 blocks per resolution level (encoder and decoder each)", 1)
     stages: int | None = _h("down/up stages; None = log2(size / 8) (8x8 bottleneck)", None)
     attn_blocks: int = _h("transformer blocks", 4)
     heads: int = _h("attention heads", 4)
@@ -188,7 +193,8 @@ class TrainConfig:
     def model_config(self) -> ModelConfig:
         return ModelConfig(hidden=self.hidden, stages=self.resolved_stages(), attn_blocks=self.attn_blocks,
                            heads=self.heads, dropout=self.dropout, skips=self.skips, skip_gate=self.skip_gate,
-                           norm_groups=min(32, self.hidden), octile_plane=self.octile_plane)
+                           norm_groups=min(32, self.hidden), octile_plane=self.octile_plane, arch=self.arch,
+                           base_width=self.base_width, level_blocks=self.level_blocks)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -7,7 +7,7 @@ import torch
 
 from upathfinder.dataset import LabelledDataset, val_seed
 from upathfinder.nn.infer import autocast_context
-from upathfinder.nn.model import UPathNet
+from upathfinder.nn.nets import CfNet
 from upathfinder.nn.train_config import TrainConfig
 
 __all__ = ["masked_l2", "cf_loss", "INV_CF_FLOOR", "ASYM_WEIGHT"]
@@ -115,7 +115,7 @@ class _Validator:
         return {"grids": grids, "goals": goals, "starts": starts, "base": base, "astar_batch": astar_batch}
 
     @torch.no_grad()
-    def __call__(self, model: UPathNet) -> dict:
+    def __call__(self, model: CfNet) -> dict:
         if not self.batches:
             return {}
         was = model.training

@@ -33,7 +33,8 @@ import torch
 
 from upathfinder.errors import InputError, WeightsError
 from upathfinder.io.atomic import atomic_write_bytes
-from upathfinder.nn.model import ModelConfig, UPathNet
+from upathfinder.nn.model import ModelConfig
+from upathfinder.nn.nets import CfNet, build_model
 
 __all__ = ["WEIGHTS_DIR", "ALIASES", "save_model", "load_model", "read_meta", "resolve", "list_shipped",
            "shipped_names"]
@@ -87,7 +88,7 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def save_model(model: UPathNet, path: str | os.PathLike, meta: dict | None = None) -> Path:
+def save_model(model: CfNet, path: str | os.PathLike, meta: dict | None = None) -> Path:
     """Write ``<path>.safetensors`` and its ``<path>.json`` sidecar atomically (temp file + ``os.replace``).
 
     ``path`` may end in ``.safetensors`` or have no suffix. ``meta`` (JSON-able) is merged into the sidecar;
@@ -152,8 +153,9 @@ def read_meta(path_or_name: str | os.PathLike) -> dict:
     return side
 
 
-def load_model(path_or_name: str | os.PathLike, device: str | torch.device = "cpu") -> UPathNet:
-    """Rebuild a :class:`UPathNet` from its sidecar and load its tensors strictly; returns it in eval mode.
+def load_model(path_or_name: str | os.PathLike, device: str | torch.device = "cpu") -> CfNet:
+    """Rebuild the network (``UPathNet`` or ``CompactNet``, by the sidecar's ``arch``) from its sidecar and load
+    its tensors strictly; returns it in eval mode.
 
     ``path_or_name``: ``"transpath"``, ``"upath"``, a bundled stem, or a path with or without
     ``.safetensors``. The loaded sidecar is attached as ``model.meta``.
@@ -180,7 +182,7 @@ def load_model(path_or_name: str | os.PathLike, device: str | torch.device = "cp
         tensors = load(data)
     except Exception as e:  # noqa: BLE001 - safetensors raises its own error types for corrupt headers
         raise WeightsError(f"{st_path}: corrupt safetensors file ({str(e).splitlines()[0]})") from None
-    model = UPathNet(cfg)
+    model = build_model(cfg)
     own = model.state_dict()
     missing = sorted(set(own) - set(tensors))
     unexpected = sorted(set(tensors) - set(own))
