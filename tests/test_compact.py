@@ -276,3 +276,33 @@ def test_onnx_export_matches_torch(net, tmp_path):
     y = sess.run(["cf"], {"map": x})[0]
     with torch.no_grad():
         assert np.abs(y - net(torch.from_numpy(x)).numpy()).max() < 1e-5
+
+
+def test_cli_plans_with_compact_weights(tmp_path, net, capsys):
+    """A compact weights file is a planner like any other: ``plan --planner upath:FILE`` on a map whose size is
+    not a multiple of 8 (padded with obstacles) finds a path of at least A*'s cost, ending at the goal."""
+    import upathfinder
+    from upathfinder.cli.main import main
+
+    w = save_model(net, tmp_path / "compact")
+    rng = np.random.default_rng(5)
+    grid = rng.random((30, 45)) < 0.2
+    grid[0, 0] = grid[29, 44] = False
+    upathfinder.write_map(tmp_path / "odd.map", grid)
+    assert main(["plan", str(tmp_path / "odd.map"), "--start", "0,0", "--goal", "29,44", "--planner",
+                 f"upath:{w}", "--backend", "torch", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ref = upathfinder.astar(grid, (0, 0), (29, 44))
+    assert out["found"] == ref.found
+    if ref.found:
+        assert out["cost"] >= ref.cost - 1e-9 and tuple(out["path"][-1]) == (29, 44)
+
+
+def test_cli_train_rejects_bad_compact_widths(tmp_path, capsys):
+    from upathfinder.cli.main import main
+
+    out = tmp_path / "run"
+    assert main(["train", "--arch", "compact", "--base-width", "20", "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("upathfinder: error:") and "base_width=20" in err[0]
+    assert not out.exists()
