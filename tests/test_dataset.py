@@ -12,6 +12,7 @@ import pytest
 from upathfinder.core.dijkstra import correction_factor
 from upathfinder.dataset import LabelledDataset, item_rng, make_input, val_seed
 from upathfinder.errors import InputError
+from upathfinder.mapsource import Sources
 
 
 def test_item_is_pure_function_of_index():
@@ -51,9 +52,21 @@ def test_labels_match_core():
         assert ((y[j] > 0) & (m[j] > 0)).any()  # the goal reaches at least one other cell
 
 
-def _fake(maps):
-    it = iter(maps)
-    return lambda size, rng: (rng.random(), next(it))[1]
+class _Fake:
+    """A source that hands out the given maps in turn (drawing one number per map, as a generator would)."""
+
+    label = "uniform"
+
+    def __init__(self, maps):
+        self.maps = maps
+
+    def draw(self, side, rng):
+        rng.random()
+        return next(self.maps) if hasattr(self.maps, "__next__") else self.maps
+
+
+def _fake_dataset(maps) -> LabelledDataset:
+    return LabelledDataset(Sources("fake", (_Fake(maps),)), 8, n=1, seed=0)
 
 
 def test_resample_degenerate_maps():
@@ -61,11 +74,10 @@ def test_resample_degenerate_maps():
     walled = np.ones((8, 8), bool)
     walled[0, 0] = walled[5, 5] = False  # two free cells, neither reaches the other
     empty = np.zeros((8, 8), bool)
-    ds = LabelledDataset("uniform", 8, n=1, seed=0)
-    ds._fn = {"uniform": _fake([full, walled, empty])}  # generator stand-in: no free cell, then walled-in goal, then ok
+    ds = _fake_dataset(iter([full, walled, empty]))  # no free cell, then a walled-in goal, then ok
     x, y, m, g, q = ds.get_batch([0], with_tasks=True)
     assert np.array_equal(g[0], empty) and m.sum() == 63
-    ds._fn = {"uniform": lambda size, rng: full}
+    ds = _fake_dataset(full)
     with pytest.raises(InputError, match="'uniform'"):
         ds[0]
     with pytest.raises(IndexError):

@@ -1,20 +1,27 @@
 """Labelled training samples for the cf network, generated on the fly (torch-free).
 
-Item ``i`` of ``LabelledDataset(generator, size, n, seed)`` is a pure function of ``(generator, size, seed,
-i)``:
+Item ``i`` of ``LabelledDataset(data, size, n, seed, rescale=(1,), augment="none")`` is a pure function of
+``(data spec, file contents, size, rescale, augment, seed, i)``:
 
 1. ``rng = np.random.default_rng(np.random.SeedSequence([seed, i]))`` (one independent stream per item, so any
    worker, rank or resumed run builds the same item without coordination);
-2. ``grid = upathfinder.maps.registry.get_generator(generator)(size, rng)`` (True = obstacle);
+2. ``grid = upathfinder.mapsource.draw_map(source, size, rescale, rng)`` (True = obstacle) with the ``i % k``-th
+   of the spec's ``k`` sources: a generator's map, or a random crop of a map read from a file; a rescale factor
+   is drawn first only when ``rescale`` has several;
 3. ``goal`` = uniform over the free cells, drawn with the same ``rng``;
-4. labels ``cf, mask = upathfinder.core.dijkstra.correction_factor(grid, goal, diagonal="squeeze")``.
+4. with ``augment="dihedral"``: one of the 8 flips/rotations ``t = rng.integers(8)``
+   (:mod:`upathfinder.maps.dihedral`) applied to map and goal together;
+5. labels ``cf, mask = upathfinder.core.dijkstra.correction_factor(grid, goal, diagonal="squeeze")`` (of the
+   transformed task, which equals the transformed labels: cf is invariant under the 8 transforms).
 
-If the map has no free cell, or the goal can reach no other cell (its component has < 2 cells), steps 2-4 are
+The defaults draw nothing extra, so a generator run is the same item for item as before these options existed.
+If the map has < 2 free cells, or the goal can reach no other cell (its component has < 2 cells), steps 2-4 are
 redrawn with the same ``rng`` (at most :data:`MAX_TRIES` times, then an :class:`~upathfinder.errors.InputError`
-naming the generator).
+naming the source).
 
 Validation data use a disjoint seed, :func:`val_seed` ``(seed) = seed + 1_000_003``, so no training item
-(``SeedSequence([seed, i])``) coincides with a validation item of the same run.
+(``SeedSequence([seed, i])``) coincides with a validation item of the same run (with map files: other crops,
+possibly of the same maps).
 
 An item is ``(input float32 (2, H, W), target cf float32 (H, W), mask float32 (H, W))``; ``input`` =
 :func:`make_input` (obstacle plane, goal one-hot), the one implementation shared with inference.
@@ -33,11 +40,28 @@ from collections.abc import Sequence
 import numpy as np
 
 from upathfinder.errors import InputError
+from upathfinder.maps.dihedral import N_DIHEDRAL, dihedral, dihedral_cell
+from upathfinder.mapsource import Sources, draw_map, load_sources, parse_rescale
 
-__all__ = ["LabelledDataset", "make_input", "val_seed", "item_rng", "MAX_TRIES", "VAL_SEED_OFFSET"]
+__all__ = ["LabelledDataset", "make_input", "val_seed", "item_rng", "check_augment", "MAX_TRIES",
+           "VAL_SEED_OFFSET", "AUGMENTS"]
 
 MAX_TRIES = 64
 VAL_SEED_OFFSET = 1_000_003
+#: Augmentations: none, or one of the 8 flips/rotations per item.
+AUGMENTS = ("none", "dihedral")
+
+
+def check_augment(augment: str) -> str:
+    """``augment`` if it is one of :data:`AUGMENTS`, else a one-line InputError.
+
+    Example:
+        >>> check_augment("dihedral")
+        'dihedral'
+    """
+    if augment not in AUGMENTS:
+        raise InputError(f"augment={augment!r} (use one of {', '.join(AUGMENTS)})")
+    return augment
 
 
 def val_seed(seed: int) -> int:
@@ -103,17 +127,20 @@ def make_input(grids: np.ndarray, goals: np.ndarray) -> np.ndarray:
 
 
 class LabelledDataset:
-    """``n`` labelled samples of one generator (or a mix) at one size; item ``i`` depends only on (generator,
-    size, seed, i).
+    """``n`` labelled samples of a data spec at one size; item ``i`` depends only on (spec, file contents, size,
+    rescale, augment, seed, i).
 
     Args:
-        generator: a name of ``upathfinder.maps.registry`` (e.g. ``"beta-figures"``), or a comma list of names
-            (``"uniform,beta,beta-figures"``; ``"training"`` = the four training generators): item ``i`` is drawn
-            by the ``i % k``-th of the ``k`` names, so every name gets the same share and a one-name dataset is
-            unchanged.
+        data: a data spec (:mod:`upathfinder.mapsource`): generator names (``"beta-figures"``; ``"training"`` =
+            the four training generators), ``.map`` files, folders of them and suite ``.npz`` files, as a comma
+            list (``"uniform,beta,levels/"``): item ``i`` comes from the ``i % k``-th of the ``k`` sources, so
+            every source gets the same share and a one-source dataset is unchanged. Or a :class:`Sources`
+            already loaded (files are read once, at load).
         size: map side.
         n: number of items.
         seed: base seed (see the module docstring for the per-item rule and :func:`val_seed`).
+        rescale: downsampling factors, one drawn per item (``"1,2,4"`` or a sequence; default ``(1,)``).
+        augment: ``"none"`` or ``"dihedral"``.
 
     Example:
         >>> ds = LabelledDataset("uniform", 16, n=8, seed=3)
@@ -125,38 +152,30 @@ class LabelledDataset:
         ['uniform', 'beta', 'uniform', 'beta']
     """
 
-    def __init__(self, generator: str, size: int, n: int, seed: int):
+    def __init__(self, data: str | Sources, size: int, n: int, seed: int, *,
+                 rescale: str | Sequence[int] = (1,), augment: str = "none"):
         if int(n) < 0 or int(size) < 2:
             raise InputError(f"LabelledDataset: bad n={n} or size={size}")
-        from upathfinder.maps.registry import parse_names
-
-        self.generator = str(generator)
-        self.names = parse_names(self.generator)
+        self.sources = load_sources(data)
+        self.generator = self.sources.spec
+        self.names = self.sources.names
         self.size = int(size)
         self.n = int(n)
         self.seed = int(seed)
-        self._fn = None
+        self.rescale = parse_rescale(rescale)
+        self.augment = check_augment(augment)
 
     def __len__(self) -> int:
         return self.n
 
     def __repr__(self) -> str:
-        return f"LabelledDataset({self.generator!r}, size={self.size}, n={self.n}, seed={self.seed})"
-
-    def __getstate__(self) -> dict:
-        # The generator function is re-resolved in each worker process (cheap; avoids pickling numba objects).
-        return {**self.__dict__, "_fn": None}
+        extra = (f", rescale={self.rescale}" if self.rescale != (1,) else "") + \
+            (f", augment={self.augment!r}" if self.augment != "none" else "")
+        return f"LabelledDataset({self.generator!r}, size={self.size}, n={self.n}, seed={self.seed}{extra})"
 
     def generator_of(self, i: int) -> str:
-        """The generator name that draws item ``i``."""
+        """The label of the source (generator name or path) that draws item ``i``."""
         return self.names[int(i) % len(self.names)]
-
-    def _gen(self, i: int):
-        if self._fn is None:
-            from upathfinder.maps.registry import get_generator
-
-            self._fn = {name: get_generator(name) for name in self.names}
-        return self._fn[self.generator_of(i)]
 
     def _check_index(self, i: int) -> int:
         i = int(i)
@@ -165,14 +184,18 @@ class LabelledDataset:
         return i
 
     def _draw(self, rng: np.random.Generator, i: int, tries: int) -> tuple[np.ndarray, tuple[int, int]]:
-        gen = self._gen(i)
+        source = self.sources.sources[int(i) % len(self.sources.sources)]
         for _ in range(tries):
-            grid = np.asarray(gen(self.size, rng), dtype=bool)
+            grid = draw_map(source, self.size, self.rescale, rng)
             free = np.flatnonzero(~grid.ravel())
             if free.size >= 2:
                 k = int(free[rng.integers(free.size)])
-                return grid, (k // self.size, k % self.size)
-        raise InputError(f"generator {self.generator_of(i)!r} (size {self.size}, seed {self.seed}, item {i}): "
+                goal = (k // self.size, k % self.size)
+                if self.augment == "dihedral":
+                    t = int(rng.integers(N_DIHEDRAL))
+                    grid, goal = dihedral(grid, t), dihedral_cell(goal, grid.shape, t)
+                return grid, goal
+        raise InputError(f"source {self.generator_of(i)!r} (size {self.size}, seed {self.seed}, item {i}): "
                          f"no usable map with a free goal cell in {MAX_TRIES} tries")
 
     def _item_serial(self, rng: np.random.Generator, i: int, grid, goal, tries_left: int):
@@ -183,7 +206,7 @@ class LabelledDataset:
             if (mask & (cf > 0)).any():
                 return grid, goal, cf, mask
             if tries_left <= 0:
-                raise InputError(f"generator {self.generator_of(i)!r} (size {self.size}, seed {self.seed}, "
+                raise InputError(f"source {self.generator_of(i)!r} (size {self.size}, seed {self.seed}, "
                                  f"item {i}): goal component has < 2 cells in {MAX_TRIES} tries")
             grid, goal = self._draw(rng, i, 1)
             tries_left -= 1
@@ -233,7 +256,7 @@ class LabelledDataset:
                 c, m = cf_from_hstar(grids[j], goals[j], hstar[j])
                 if not (m & (c > 0)).any():
                     # Rare: the goal is walled in. Redraw with the item's own stream so the item stays a pure
-                    # function of (generator, size, seed, i), whichever path builds it.
+                    # function of its index, whichever path builds it.
                     g2, q2 = self._draw(rngs[j], idx[j], MAX_TRIES)
                     g2, q2, c, m = self._item_serial(rngs[j], idx[j], g2, q2, MAX_TRIES - 1)
                     grids[j], goals[j] = g2, q2

@@ -1,4 +1,5 @@
-"""``upathfinder train``: train the cf network (UPath by default; ``--no-skips`` = TransPath) on generated maps.
+"""``upathfinder train``: train the cf network (UPath by default; ``--no-skips`` = TransPath) on generated or given
+maps.
 
 Defaults are the paper recipe (beta-figures 64x64, 512,000 samples, 50 epochs, batch 512, Adam + OneCycle max
 lr 8e-3, grad clip 1.0). Without ``--lr`` the max lr is scaled with the batch, ``8e-3 * min(1, batch / 512)``.
@@ -28,8 +29,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        argument_default=argparse.SUPPRESS)
     d = p.add_argument_group("data")
-    d.add_argument("--data", help="map generator, or a comma list mixed in equal shares, e.g. "
-                                  "uniform,beta,beta-figures (default beta-figures)")
+    d.add_argument("--data", help="generator names, Moving AI .map files, folders of .map files (recursive) "
+                                  "or suite .npz files, a comma list taking turns, e.g. beta-figures,levels/ "
+                                  "(default beta-figures); map files give random crops at --size")
+    d.add_argument("--data-rescale", metavar="F,F,...",
+                   help="downsampling factors drawn per item, e.g. 1,2,4 (default 1: none)")
+    d.add_argument("--val-data", help="data spec of the validation set (default: --data, disjoint seed)")
+    d.add_argument("--augment", choices=["none", "dihedral"],
+                   help="dihedral: each item one of the 8 flips/rotations of map, goal and labels (default none)")
     d.add_argument("--size", type=int, help="map side (default 64)")
     d.add_argument("--samples", type=int, help="distinct training items per epoch (default 512000)")
     d.add_argument("--val-samples", type=int, help="validation items (default 1024)")

@@ -15,17 +15,30 @@ from upathfinder.core.grid import check_grid
 from upathfinder.errors import FormatError
 from upathfinder.io.atomic import atomic_write_bytes
 
-__all__ = ["read_map", "write_map", "format_map", "read_scen", "Scenario", "PASSABLE", "BLOCKED"]
+__all__ = ["read_map", "read_bytes", "write_map", "format_map", "read_scen", "Scenario", "PASSABLE", "BLOCKED"]
 
 PASSABLE = frozenset(".GS")
 BLOCKED = frozenset("@OTW")
 
 
-def _lines(path: Path) -> list[str]:
+def read_bytes(path: str | os.PathLike) -> bytes:
+    """The bytes of a file; a one-line :class:`FormatError` naming it when it cannot be read.
+
+    Example:
+        >>> read_bytes("/nonexistent.map")
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.FormatError: /nonexistent.map: cannot read: No such file or directory
+    """
     try:
-        raw = path.read_bytes()
+        return Path(path).read_bytes()
     except OSError as e:
         raise FormatError(f"{path}: cannot read: {e.strerror}") from None
+
+
+def _lines(path: Path, raw: bytes | None = None) -> list[str]:
+    if raw is None:
+        raw = read_bytes(path)
     try:
         text = raw.decode("ascii")
     except UnicodeDecodeError as e:
@@ -34,10 +47,14 @@ def _lines(path: Path) -> list[str]:
     return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
 
 
-def read_map(path: str | os.PathLike) -> np.ndarray:
-    """Read a Moving AI ``.map`` file.
+def read_map(path: str | os.PathLike, data: bytes | None = None) -> np.ndarray:
+    """Read a Moving AI ``.map`` file (or parse ``data``, the file's bytes already read, naming ``path``).
 
     Passable: ``.``, ``G``, ``S``; blocked: ``@``, ``O``, ``T``, ``W``.
+
+    Args:
+        path: the file (named in every error).
+        data: its bytes when the caller has read them (to hash exactly what is parsed); None = read ``path``.
 
     Returns:
         bool (height, width), True = obstacle, row 0 = the first map line.
@@ -53,7 +70,7 @@ def read_map(path: str | os.PathLike) -> np.ndarray:
         [[False, True, False]]
     """
     path = Path(path)
-    lines = _lines(path)
+    lines = _lines(path, data)
     header: dict[str, str] = {}
     i = 0
     expected = ("type", "height", "width")

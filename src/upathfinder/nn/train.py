@@ -51,6 +51,7 @@ import torch
 
 from upathfinder.dataset import LabelledDataset
 from upathfinder.errors import InputError
+from upathfinder.mapsource import load_sources
 from upathfinder.nn.budget import fit_to_budget
 from upathfinder.nn.checkpoint import (
     CHECKPOINT,
@@ -89,6 +90,25 @@ def _loader(ds: BatchDataset, batches: list[list[int]], workers: int, pin: bool)
                                        pin_memory=pin, persistent_workers=False,
                                        prefetch_factor=4 if workers > 0 else None,
                                        generator=torch.Generator().manual_seed(0))
+
+
+def _changed_files(old: dict, new: dict) -> str:
+    """The first difference between two ``{"data": {path: sha256}, "val_data": {...}}`` records ('' if none).
+
+    Example:
+        >>> _changed_files({"data": {"a.map": "12ab"}}, {"data": {"a.map": "34cd"}, "val_data": {}})
+        'a.map sha256 34cd (checkpoint 12ab)'
+    """
+    for key in ("data", "val_data"):
+        was, now = old.get(key, {}), new.get(key, {})
+        for path in sorted(set(was) | set(now)):
+            if path not in now:
+                return f"{path} was read by the checkpointed run and is not in --{key.replace('_', '-')} now"
+            if path not in was:
+                return f"{path} is new in --{key.replace('_', '-')} (not read by the checkpointed run)"
+            if was[path] != now[path]:
+                return f"{path} sha256 {now[path][:12]} (checkpoint {was[path][:12]})"
+    return ""
 
 
 def _build_model(cfg: TrainConfig) -> UPathNet:
@@ -131,6 +151,11 @@ def train(cfg: TrainConfig) -> dict:
         if cfg.batch_size % dd.world:
             raise InputError(f"batch_size={cfg.batch_size} is not divisible by the world size {dd.world}")
         local_bs = cfg.batch_size // dd.world
+        # Map files are read (and validated, and hashed) once, here: a bad file fails before OUT exists.
+        show = cfg.progress and dd.main
+        train_src = load_sources(cfg.data, progress=show)
+        val_src = load_sources(cfg.val_data, progress=show) if cfg.val_data is not None else train_src
+        data_files = {"data": train_src.files, "val_data": val_src.files if cfg.val_data is not None else {}}
         ckpt = None
         if cfg.resume and ckpt_path.exists():
             ckpt = load_checkpoint(ckpt_path)
@@ -143,6 +168,9 @@ def train(cfg: TrainConfig) -> dict:
                 raise InputError(f"{ckpt_path}: --resume with a different recipe: "
                                  + ", ".join(f"{k}={getattr(cfg, k)!r} (checkpoint {getattr(old, k)!r})"
                                              for k in diff))
+            changed = _changed_files(json.loads(ckpt.get("data_files_json", "{}")), data_files)
+            if changed:
+                raise InputError(f"{ckpt_path}: --resume with changed map files: {changed}")
             if ckpt["world"] != dd.world:
                 raise InputError(f"{ckpt_path}: saved with world size {ckpt['world']}, resuming with "
                                  f"{dd.world}")
@@ -179,7 +207,8 @@ def train(cfg: TrainConfig) -> dict:
             if cfg.compile:
                 net = torch.compile(net)
 
-        train_ds = BatchDataset(LabelledDataset(cfg.data, cfg.size, cfg.samples, cfg.seed))
+        train_ds = BatchDataset(LabelledDataset(train_src, cfg.size, cfg.samples, cfg.seed,
+                                                rescale=cfg.data_rescale, augment=cfg.augment))
         spe = cfg.samples // cfg.batch_size  # steps per epoch
         planned = cfg.epochs * spe
         if cfg.max_steps is not None:
@@ -219,7 +248,7 @@ def train(cfg: TrainConfig) -> dict:
                 ema.update(model)
             return loss.detach(), gn
 
-        validator = _Validator(cfg, device) if dd.main else None
+        validator = _Validator(cfg, device, val_src) if dd.main else None
         ema = Ema(model, cfg.ema_decay) if cfg.ema_decay > 0 else None
         probe = make_probe(cfg) if dd.main else None
 
@@ -228,7 +257,7 @@ def train(cfg: TrainConfig) -> dict:
         info = {"rank0_device": str(device), "world": dd.world, "local_batch": local_bs, "lr": lr,
                 "lr_source": "given" if cfg.lr is not None else "8e-3 * min(1, batch/512)",
                 "parameters": count_parameters(model), "model": model.config.to_dict(), "workers": workers,
-                "torch": torch.__version__, "threads": torch.get_num_threads()}
+                "torch": torch.__version__, "threads": torch.get_num_threads(), "data_files": data_files}
 
         if ckpt is not None:
             total_steps = int(ckpt["total_steps"])
@@ -299,12 +328,13 @@ def train(cfg: TrainConfig) -> dict:
                     "rng": rngs, "step": step, "total_steps": total_steps, "best_val": best,
                     "samples_seen": samples_seen, "elapsed_s": elapsed(), "world": dd.world,
                     "config_json": json.dumps(cfg.to_dict()), "fit_json": json.dumps(fit_info),
+                    "data_files_json": json.dumps(data_files),
                     "best_plan": best_plan, **({"ema": ema.state()} if ema is not None else {}),
                 }, ckpt_path)
 
         def weights_meta(val: dict) -> dict:
             recipe = {k: v for k, v in cfg.to_dict().items() if k not in RUN_CONTROL_FIELDS}
-            return {"training": {"recipe": recipe,
+            return {"training": {"recipe": recipe, "data_files": data_files,
                                  "lr": lr, "total_steps": total_steps, "world": dd.world},
                     "samples_seen": samples_seen, "step": step, "val_loss": val.get("val_loss"),
                     "val": val, "wall_time_s": elapsed(), "warm_start": cfg.warm_start,

@@ -7,7 +7,9 @@ from dataclasses import asdict, dataclass, field, fields
 
 import torch
 
+from upathfinder.dataset import check_augment
 from upathfinder.errors import InputError
+from upathfinder.mapsource import parse_rescale, parse_spec
 from upathfinder.nn.model import ModelConfig
 
 __all__ = ["TrainConfig", "default_lr", "RUN_CONTROL_FIELDS", "PRECISION_FIELDS", "LOSSES"]
@@ -41,9 +43,21 @@ class TrainConfig:
 
     out: str = _h("output directory (config.json, metrics.jsonl, checkpoint.pt, best/last weights)",
                   "runs/upath")
-    data: str = _h("map generator of the training and validation data (upathfinder.maps.registry), or a comma "
-                   "list mixed in equal shares (item i from the i % k-th name; 'training' = all four)",
-                   "beta-figures")
+    data: str = _h("where the training maps come from (upathfinder.mapsource): a comma list of parts that take "
+                   "turns (item i from the i % k-th): generator names of upathfinder.maps.registry ('training' = "
+                   "the four training generators), Moving AI .map files, folders of .map files (recursive, sorted "
+                   "paths) and suite .npz files (their distinct maps); file maps give random crops of size x size, "
+                   "padded with obstacles where a map is smaller; every file's sha256 is recorded and a resume "
+                   "on changed files is refused", "beta-figures")
+    data_rescale: str = _h("downsampling factors, one drawn per item (e.g. '1,2,4'): a window of size * f cells "
+                           "is cropped from a map file (or generated) and downsampled by f with half_pool, an "
+                           "obstacle where at least half of the block is; '1' = no rescale", "1")
+    val_data: str | None = _h("data spec of the validation set, same forms as data; None = data with the "
+                              "disjoint seed (with a few map files the validation crops are then other windows of "
+                              "the training maps, not unseen maps)", None)
+    augment: str = _h("'none' | 'dihedral': each item (training and validation) is one of the 8 flips/rotations "
+                      "of its map, goal and labels together, drawn from the item's own random stream (cf is "
+                      "invariant under them, so the labels stay exact)", "none")
     size: int = _h("map side in cells", 64)
     samples: int = _h("distinct training items (one epoch)", 512_000)
     val_samples: int = _h("validation items (disjoint seed: seed + 1_000_003)", 1024)
@@ -131,9 +145,12 @@ class TrainConfig:
             raise InputError(f"TrainConfig: max_steps={self.max_steps} must be >= 1")
         if self.time_budget_s is not None and not self.time_budget_s > 0:
             raise InputError(f"TrainConfig: time_budget_s={self.time_budget_s} must be > 0")
-        from upathfinder.maps.registry import parse_names
-
-        parse_names(self.data)  # an unknown generator fails here, not after the set-up
+        # An unknown generator or a missing file fails here, not after the set-up (the files are read by train()).
+        parse_spec(self.data)
+        if self.val_data is not None:
+            parse_spec(self.val_data)
+        self.data_rescale = ",".join(map(str, parse_rescale(str(self.data_rescale))))  # one spelling per recipe
+        check_augment(self.augment)
         if self.loss not in LOSSES:
             raise InputError(f"TrainConfig: loss={self.loss!r} (use one of {', '.join(LOSSES)})")
         if not 0.0 <= self.ema_decay < 1.0:

@@ -6,9 +6,11 @@ import numpy as np
 import torch
 
 from upathfinder.dataset import LabelledDataset, val_seed
+from upathfinder.mapsource import Sources
 from upathfinder.nn.infer import autocast_context
 from upathfinder.nn.model import UPathNet
 from upathfinder.nn.train_config import TrainConfig
+from upathfinder.progress import progress
 
 __all__ = ["masked_l2", "cf_loss", "INV_CF_FLOOR", "ASYM_WEIGHT"]
 
@@ -74,7 +76,7 @@ class _Validator:
     """Fixed validation set (built once, kept in memory) + planning metric on its first ``eval_tasks``
     tasks."""
 
-    def __init__(self, cfg: TrainConfig, device: torch.device):
+    def __init__(self, cfg: TrainConfig, device: torch.device, sources: Sources | None = None):
         self.cfg = cfg
         self.device = device
         self.channels_last = cfg.resolved_channels_last(device)
@@ -82,11 +84,17 @@ class _Validator:
         self.batches = []
         if self.n == 0:
             return
-        ds = LabelledDataset(cfg.data, cfg.size, cfg.val_samples, val_seed(cfg.seed))
+        spec = sources if sources is not None else (cfg.val_data if cfg.val_data is not None else cfg.data)
+        ds = LabelledDataset(spec, cfg.size, cfg.val_samples, val_seed(cfg.seed), rescale=cfg.data_rescale,
+                             augment=cfg.augment)
         bs = max(1, min(cfg.batch_size, 256))
+        # The labelling of a large validation set takes a while: a bar, shown only when it is slow.
+        bar = progress(total=self.n, desc="validation set", unit="item", delay=1.0, disable=not cfg.progress)
         for s in range(0, self.n, bs):
             x, y, m, g, q = ds.get_batch(range(s, min(self.n, s + bs)), with_tasks=True)
             self.batches.append((torch.from_numpy(x), torch.from_numpy(y), torch.from_numpy(m), g, q))
+            bar.update(len(q))
+        bar.close()
         self.tasks = None
         k = min(cfg.eval_tasks, self.n)
         if k:
