@@ -114,3 +114,18 @@ def test_cli_trains_on_a_folder_of_maps(tmp_path, levels, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("upathfinder: error: ") and "bad.map:5" in err[0]
     assert not (tmp_path / "other").exists()
+
+
+def test_warm_start_from_a_run_inherits_its_provenance_and_notes_an_added_skip(tmp_path, levels, capsys):
+    a = tmp_path / "a"
+    T.train(T.TrainConfig(out=str(a), data=str(levels), skips=False, **TINY))
+    b = tmp_path / "b"
+    T.train(T.TrainConfig(out=str(b), data=str(levels), warm_start=str(a / "best.safetensors"), **TINY))
+    assert "has no skip connections and this run adds them" in capsys.readouterr().err
+    meta = read_meta(b / "best")
+    assert meta["license"].startswith("MIT (warm start") and "TransPath" not in meta["license"]
+    assert meta["attribution"] == f"upathfinder; initial weights {str(a / 'best.safetensors')!r}: upathfinder"
+    c = tmp_path / "c"
+    T.train(T.TrainConfig(out=str(c), data=str(levels), warm_start=str(a / "best.safetensors"), skips=False,
+                          **TINY))
+    assert "skip connections" not in capsys.readouterr().err

@@ -69,7 +69,7 @@ from upathfinder.nn.model import UPathNet, count_parameters, from_transpath
 from upathfinder.nn.probe import make_probe, run_probe
 from upathfinder.nn.train_config import PRECISION_FIELDS, RUN_CONTROL_FIELDS, TrainConfig, default_lr
 from upathfinder.nn.validate import _Validator, cf_loss, masked_l2
-from upathfinder.nn.weights import load_model, save_model
+from upathfinder.nn.weights import load_model, read_meta, save_model
 
 __all__ = ["TrainConfig", "train", "masked_l2", "default_lr", "weights_digest", "RUN_CONTROL_FIELDS",
            "CHECKPOINT"]
@@ -111,10 +111,25 @@ def _changed_files(old: dict, new: dict) -> str:
     return ""
 
 
-def _build_model(cfg: TrainConfig) -> UPathNet:
+def _provenance(warm_start: str | None) -> dict:
+    """License and attribution of a run's weights: MIT, plus those of the warm start's own sidecar (TransPath's
+    authors for ``transpath``; a fine-tune of ``upath`` inherits upathfinder's)."""
+    if not warm_start:
+        return {"license": "MIT", "attribution": "upathfinder"}
+    src = read_meta(warm_start)
+    return {"license": f"MIT (warm start {warm_start!r}: {src.get('license', 'unknown')})",
+            "attribution": f"upathfinder; initial weights {warm_start!r}: {src.get('attribution', 'unknown')}"}
+
+
+def _build_model(cfg: TrainConfig, main: bool = True) -> UPathNet:
     model = UPathNet(cfg.model_config())
     if cfg.warm_start:
         src = load_model(cfg.warm_start)
+        if main and not src.config.skips and cfg.skips and not cfg.skip_gate:
+            # The same tensors load into a skip net (the skips add features, no weights), but they compute
+            # another function from the first step (ungated): a fine-tune of a no-skip model wants --no-skips.
+            _log(f"note: warm start {cfg.warm_start!r} has no skip connections and this run adds them "
+                 f"(--no-skips keeps its architecture)")
         try:
             from_transpath(model, src.state_dict())
         except Exception as e:  # noqa: BLE001 - re-raised with the run's context
@@ -187,7 +202,8 @@ def train(cfg: TrainConfig) -> dict:
         dd.barrier()
 
         torch.manual_seed(cfg.seed)
-        model = _build_model(cfg)
+        model = _build_model(cfg, dd.main)
+        provenance = _provenance(cfg.warm_start)
         # Dropout masks differ per rank (independent noise); weights are identical (DDP broadcasts rank 0's).
         torch.manual_seed(cfg.seed * 1_000_003 + 1 + dd.rank)
         if device.type == "cuda":
@@ -339,10 +355,7 @@ def train(cfg: TrainConfig) -> dict:
                     "samples_seen": samples_seen, "step": step, "val_loss": val.get("val_loss"),
                     "val": val, "wall_time_s": elapsed(), "warm_start": cfg.warm_start,
                     "ema_decay": cfg.ema_decay, "ema_updates": ema.updates if ema is not None else None,
-                    "license": "MIT" + (" (warm start: TransPath weights, MIT, see LICENSE-transpath)"
-                                        if cfg.warm_start else ""),
-                    "attribution": "upathfinder" + ("; initial weights TransPath (Kirilenko et al., AAAI 2023)"
-                                              if cfg.warm_start else "")}
+                    **provenance}
 
         def validate() -> dict:
             nonlocal best, best_plan
