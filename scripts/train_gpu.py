@@ -27,7 +27,9 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--out", required=True)
     ap.add_argument("--minutes", type=float, default=10.0, help="wall-clock budget of the whole run")
     ap.add_argument("--device", default="cuda")
-    ap.add_argument("--data", default="beta-figures")
+    ap.add_argument("--data", default="beta-figures", help="as upathfinder train --data (generators, map files)")
+    ap.add_argument("--data-rescale", default="1", help="downsampling factors drawn per item, e.g. 1,2,4")
+    ap.add_argument("--augment", default="none", choices=["none", "dihedral"])
     ap.add_argument("--size", type=int, default=64)
     ap.add_argument("--samples", type=int, default=512_000)
     ap.add_argument("--epochs", type=int, default=50)
@@ -64,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     # Import and setup time count against the budget: the schedule is sized to what is left.
     budget = max(1.0, a.minutes * 60.0 - (time.perf_counter() - t0))
-    cfg = TrainConfig(out=a.out, data=a.data, size=a.size, samples=a.samples, epochs=a.epochs,
+    cfg = TrainConfig(out=a.out, data=a.data, data_rescale=a.data_rescale, augment=a.augment, size=a.size,
+                      samples=a.samples, epochs=a.epochs,
                       val_samples=a.val_samples, val_every_steps=a.val_every, batch_size=a.batch_size, lr=a.lr,
                       bf16=a.bf16, channels_last=True, device=a.device, num_workers=workers, skips=a.skips,
                       skip_gate=a.skip_gate, warm_start=a.warm_start, seed=a.seed, resume=a.resume,
