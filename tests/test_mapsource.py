@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import pickle
 
 import numpy as np
 import pytest
@@ -165,6 +166,11 @@ def test_map_file_items_are_pure_functions_of_contents_and_index(levels, tmp_pat
     assert np.array_equal(xa, xb[::-1]) and np.array_equal(ya, yb[::-1])
     c = LabelledDataset(str(root), 16, n=10, seed=3)
     assert not np.array_equal(c.get_batch(range(10))[0], xa)
+    # DataLoader workers get a pickled copy (the maps travel with it; nothing is re-read from disk).
+    for path in root.rglob("*.map"):
+        path.unlink()
+    w = pickle.loads(pickle.dumps(a))
+    assert np.array_equal(w.get_batch(range(10))[0], xa)
 
 
 def test_suite_npz_source_uses_its_distinct_maps(tmp_path):

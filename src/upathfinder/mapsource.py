@@ -10,6 +10,8 @@ take turns in :class:`upathfinder.dataset.LabelledDataset` (item ``i`` comes fro
   relative to the folder, together one source;
 - a suite ``.npz`` (:mod:`upathfinder.io.suite`): its distinct maps in file order, one source.
 
+(A path with a comma in it cannot be given: the comma separates parts.)
+
 A file source draws one of its maps uniformly, then a ``side`` x ``side`` window at a uniform position
 (:func:`crop`). Along an axis where the map is shorter than the window, the map sits at a uniform offset inside
 the window and the rest is obstacle: a small map is padded, not refused (its border is a wall, as the planner
