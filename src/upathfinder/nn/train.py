@@ -19,12 +19,14 @@ Schedule and time budget (``budget_mode``):
 Either way the run stops cleanly at the budget (cumulative training wall time over resumes) and keeps the best
 validation checkpoint.
 
-Determinism and resume: item ``i`` is a pure function of ``(data, size, seed, i)`` (:mod:`upathfinder.dataset`), the
+Determinism and resume: item ``i`` is a pure function of ``(data, file contents, size, seed, i)``
+(:mod:`upathfinder.dataset`; map files are read once, before OUT is written, and their sha256 are kept), the
 item order of an epoch is a pure function of ``(seed, epoch)`` (:func:`upathfinder.nn.data.epoch_order`) and the
 data position is the global step. ``OUT/checkpoint.pt`` (model, optimizer, scheduler, per-rank torch RNG
-states, step, best validation loss, samples seen, elapsed time, config as JSON) is written atomically every
-``checkpoint_every_s`` seconds and at the end; ``resume=True`` continues from it and reaches the same state as
-an uninterrupted run (bit for bit on CPU with the same thread count). It is loaded with ``weights_only=True``.
+states, step, best validation loss, samples seen, elapsed time, config as JSON, the map files' sha256) is written
+atomically every ``checkpoint_every_s`` seconds and at the end; ``resume=True`` continues from it and reaches the
+same state as an uninterrupted run (bit for bit on CPU with the same thread count), and refuses changed map
+files. It is loaded with ``weights_only=True``.
 
 Distributed: under ``torchrun`` (``WORLD_SIZE > 1``) each rank trains on its slice of every global batch
 (``batch_size`` is global and must divide by the world size), gradients are averaged by DDP (each rank's loss
