@@ -13,8 +13,8 @@ import numpy as np
 
 from upathfinder.errors import InputError
 
-__all__ = ["TRAINING", "STRUCTURED", "UPF", "NAMES", "GENERATOR_VERSION", "get_generator", "generate", "as_rng",
-           "parse_names"]
+__all__ = ["TRAINING", "STRUCTURED", "UPF", "GROUPS", "NAMES", "GENERATOR_VERSION", "get_generator", "generate",
+           "as_rng", "parse_names"]
 
 #: Bumped whenever any generator's output for a given seed changes (recorded in suite files).
 GENERATOR_VERSION = "1"
@@ -52,6 +52,8 @@ STRUCTURED: tuple[str, ...] = ("walls", "rooms", "corridors", "caves", "multisca
 #: The ten UPF topologies, in the paper's order.
 UPF: tuple[str, ...] = ("baldurs_gate", "dcaffo", "houseexpo", "masked_pyramid", "prim_maze", "street",
                         "perlin", "recursive_division", "rotational_symmetry", "tmp")
+#: Group names a data or topology spec may use for several generators at once.
+GROUPS: dict[str, tuple[str, ...]] = {"upf": UPF, "training": TRAINING, "structured": STRUCTURED}
 #: Every registered name.
 NAMES: tuple[str, ...] = tuple(_SPECS)
 
@@ -125,11 +127,11 @@ def parse_names(spec: str | list[str] | tuple[str, ...]) -> tuple[str, ...]:
         item = raw.strip()
         if not item:
             continue
-        group = {"upf": UPF, "training": TRAINING, "structured": STRUCTURED}.get(item.lower())
+        group = GROUPS.get(item.lower())
         names = group if group is not None else (item,)
         for name in names:
             if name not in _SPECS:
-                raise InputError(f"unknown map generator {name!r}; valid: upf, training, structured, "
+                raise InputError(f"unknown map generator {name!r}; valid: {', '.join(GROUPS)}, "
                                  f"{', '.join(NAMES)}")
             if name not in out:
                 out.append(name)

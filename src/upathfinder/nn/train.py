@@ -19,12 +19,14 @@ Schedule and time budget (``budget_mode``):
 Either way the run stops cleanly at the budget (cumulative training wall time over resumes) and keeps the best
 validation checkpoint.
 
-Determinism and resume: item ``i`` is a pure function of ``(data, size, seed, i)`` (:mod:`upathfinder.dataset`), the
+Determinism and resume: item ``i`` is a pure function of ``(data, file contents, size, seed, i)``
+(:mod:`upathfinder.dataset`; map files are read once, before OUT is written, and their sha256 are kept), the
 item order of an epoch is a pure function of ``(seed, epoch)`` (:func:`upathfinder.nn.data.epoch_order`) and the
 data position is the global step. ``OUT/checkpoint.pt`` (model, optimizer, scheduler, per-rank torch RNG
-states, step, best validation loss, samples seen, elapsed time, config as JSON) is written atomically every
-``checkpoint_every_s`` seconds and at the end; ``resume=True`` continues from it and reaches the same state as
-an uninterrupted run (bit for bit on CPU with the same thread count). It is loaded with ``weights_only=True``.
+states, step, best validation loss, samples seen, elapsed time, config as JSON, the map files' sha256) is written
+atomically every ``checkpoint_every_s`` seconds and at the end; ``resume=True`` continues from it and reaches the
+same state as an uninterrupted run (bit for bit on CPU with the same thread count), and refuses changed map
+files. It is loaded with ``weights_only=True``.
 
 Distributed: under ``torchrun`` (``WORLD_SIZE > 1``) each rank trains on its slice of every global batch
 (``batch_size`` is global and must divide by the world size), gradients are averaged by DDP (each rank's loss
@@ -51,6 +53,7 @@ import torch
 
 from upathfinder.dataset import LabelledDataset
 from upathfinder.errors import InputError
+from upathfinder.mapsource import load_sources
 from upathfinder.nn.budget import fit_to_budget
 from upathfinder.nn.checkpoint import (
     CHECKPOINT,
@@ -69,7 +72,7 @@ from upathfinder.nn.nets import CfNet, build_model
 from upathfinder.nn.probe import make_probe, run_probe
 from upathfinder.nn.train_config import PRECISION_FIELDS, RUN_CONTROL_FIELDS, TrainConfig, default_lr
 from upathfinder.nn.validate import _Validator, cf_loss, masked_l2
-from upathfinder.nn.weights import load_model, save_model
+from upathfinder.nn.weights import load_model, read_meta, save_model
 
 __all__ = ["TrainConfig", "train", "masked_l2", "default_lr", "weights_digest", "RUN_CONTROL_FIELDS",
            "CHECKPOINT"]
@@ -92,10 +95,44 @@ def _loader(ds: BatchDataset, batches: list[list[int]], workers: int, pin: bool)
                                        generator=torch.Generator().manual_seed(0))
 
 
-def _build_model(cfg: TrainConfig) -> CfNet:
+def _changed_files(old: dict, new: dict) -> str:
+    """The first difference between two ``{"data": {path: sha256}, "val_data": {...}}`` records ('' if none).
+
+    Example:
+        >>> _changed_files({"data": {"a.map": "12ab"}}, {"data": {"a.map": "34cd"}, "val_data": {}})
+        'a.map sha256 34cd (checkpoint 12ab)'
+    """
+    for key in ("data", "val_data"):
+        was, now = old.get(key, {}), new.get(key, {})
+        for path in sorted(set(was) | set(now)):
+            if path not in now:
+                return f"{path} was read by the checkpointed run and is not in --{key.replace('_', '-')} now"
+            if path not in was:
+                return f"{path} is new in --{key.replace('_', '-')} (not read by the checkpointed run)"
+            if was[path] != now[path]:
+                return f"{path} sha256 {now[path][:12]} (checkpoint {was[path][:12]})"
+    return ""
+
+
+def _provenance(warm_start: str | None) -> dict:
+    """License and attribution of a run's weights: MIT, plus those of the warm start's own sidecar (TransPath's
+    authors for ``transpath``; a fine-tune of ``upath`` inherits upathfinder's)."""
+    if not warm_start:
+        return {"license": "MIT", "attribution": "upathfinder"}
+    src = read_meta(warm_start)
+    return {"license": f"MIT (warm start {warm_start!r}: {src.get('license', 'unknown')})",
+            "attribution": f"upathfinder; initial weights {warm_start!r}: {src.get('attribution', 'unknown')}"}
+
+
+def _build_model(cfg: TrainConfig, main: bool = True) -> CfNet:
     model = build_model(cfg.model_config())
     if cfg.warm_start:
         src = load_model(cfg.warm_start)
+        if main and not src.config.skips and cfg.skips and not cfg.skip_gate:
+            # The same tensors load into a skip net (the skips add features, no weights), but they compute
+            # another function from the first step (ungated): a fine-tune of a no-skip model wants --no-skips.
+            _log(f"note: warm start {cfg.warm_start!r} has no skip connections and this run adds them "
+                 f"(--no-skips keeps its architecture)")
         try:
             from_transpath(model, src.state_dict())
         except Exception as e:  # noqa: BLE001 - re-raised with the run's context
@@ -159,6 +196,11 @@ def train(cfg: TrainConfig) -> dict:
         if cfg.batch_size % dd.world:
             raise InputError(f"batch_size={cfg.batch_size} is not divisible by the world size {dd.world}")
         local_bs = cfg.batch_size // dd.world
+        # Map files are read (and validated, and hashed) once, here: a bad file fails before OUT exists.
+        show = cfg.progress and dd.main
+        train_src = load_sources(cfg.data, progress=show)
+        val_src = load_sources(cfg.val_data, progress=show) if cfg.val_data is not None else train_src
+        data_files = {"data": train_src.files, "val_data": val_src.files if cfg.val_data is not None else {}}
         ckpt = None
         if cfg.resume and ckpt_path.exists():
             ckpt = load_checkpoint(ckpt_path)
@@ -171,6 +213,9 @@ def train(cfg: TrainConfig) -> dict:
                 raise InputError(f"{ckpt_path}: --resume with a different recipe: "
                                  + ", ".join(f"{k}={getattr(cfg, k)!r} (checkpoint {getattr(old, k)!r})"
                                              for k in diff))
+            changed = _changed_files(json.loads(ckpt.get("data_files_json", "{}")), data_files)
+            if changed:
+                raise InputError(f"{ckpt_path}: --resume with changed map files: {changed}")
             if ckpt["world"] != dd.world:
                 raise InputError(f"{ckpt_path}: saved with world size {ckpt['world']}, resuming with "
                                  f"{dd.world}")
@@ -188,7 +233,8 @@ def train(cfg: TrainConfig) -> dict:
         dd.barrier()
 
         torch.manual_seed(cfg.seed)
-        model = _build_model(cfg)
+        model = _build_model(cfg, dd.main)
+        provenance = _provenance(cfg.warm_start)
         # Dropout masks differ per rank (independent noise); weights are identical (DDP broadcasts rank 0's).
         torch.manual_seed(cfg.seed * 1_000_003 + 1 + dd.rank)
         if device.type == "cuda":
@@ -208,7 +254,8 @@ def train(cfg: TrainConfig) -> dict:
             if cfg.compile:
                 net = torch.compile(net)
 
-        train_ds = BatchDataset(LabelledDataset(cfg.data, cfg.size, cfg.samples, cfg.seed))
+        train_ds = BatchDataset(LabelledDataset(train_src, cfg.size, cfg.samples, cfg.seed,
+                                                rescale=cfg.data_rescale, augment=cfg.augment))
         spe = cfg.samples // cfg.batch_size  # steps per epoch
         planned = cfg.epochs * spe
         if cfg.max_steps is not None:
@@ -250,7 +297,7 @@ def train(cfg: TrainConfig) -> dict:
                 ema.update(model)
             return loss.detach(), gn
 
-        validator = _Validator(cfg, device) if dd.main else None
+        validator = _Validator(cfg, device, val_src) if dd.main else None
         ema = Ema(model, cfg.ema_decay) if cfg.ema_decay > 0 else None
         probe = make_probe(cfg) if dd.main else None
 
@@ -259,7 +306,7 @@ def train(cfg: TrainConfig) -> dict:
         info = {"rank0_device": str(device), "world": dd.world, "local_batch": local_bs, "lr": lr,
                 "lr_source": "given" if cfg.lr is not None else "8e-3 * min(1, batch/512)",
                 "parameters": count_parameters(model), "model": model.config.to_dict(), "workers": workers,
-                "torch": torch.__version__, "threads": torch.get_num_threads()}
+                "torch": torch.__version__, "threads": torch.get_num_threads(), "data_files": data_files}
 
         if ckpt is not None:
             total_steps = int(ckpt["total_steps"])
@@ -330,20 +377,18 @@ def train(cfg: TrainConfig) -> dict:
                     "rng": rngs, "step": step, "total_steps": total_steps, "best_val": best,
                     "samples_seen": samples_seen, "elapsed_s": elapsed(), "world": dd.world,
                     "config_json": json.dumps(cfg.to_dict()), "fit_json": json.dumps(fit_info),
+                    "data_files_json": json.dumps(data_files),
                     "best_plan": best_plan, **({"ema": ema.state()} if ema is not None else {}),
                 }, ckpt_path)
 
         def weights_meta(val: dict) -> dict:
             recipe = {k: v for k, v in cfg.to_dict().items() if k not in RUN_CONTROL_FIELDS}
-            return {"training": {"recipe": recipe,
+            return {"training": {"recipe": recipe, "data_files": data_files,
                                  "lr": lr, "total_steps": total_steps, "world": dd.world},
                     "samples_seen": samples_seen, "step": step, "val_loss": val.get("val_loss"),
                     "val": val, "wall_time_s": elapsed(), "warm_start": cfg.warm_start,
                     "ema_decay": cfg.ema_decay, "ema_updates": ema.updates if ema is not None else None,
-                    "license": "MIT" + (" (warm start: TransPath weights, MIT, see LICENSE-transpath)"
-                                        if cfg.warm_start else ""),
-                    "attribution": "upathfinder" + ("; initial weights TransPath (Kirilenko et al., AAAI 2023)"
-                                              if cfg.warm_start else "")}
+                    **provenance}
 
         def validate() -> dict:
             nonlocal best, best_plan
