@@ -26,15 +26,9 @@ from _report import stamp, write_section  # noqa: E402
 from upathfinder.core.astar import astar_batch  # noqa: E402
 from upathfinder.core.focal import bounded_batch, focal_batch  # noqa: E402
 from upathfinder.eval.bounds import BOUNDS  # noqa: E402
-from upathfinder.eval.evaluate import resolve_suite  # noqa: E402
-from upathfinder.eval.metrics import aggregate, keep_mask, task_ratios  # noqa: E402
 from upathfinder.planners import LearnedPlanner  # noqa: E402
-
-
-def _summary(res, base, kept):
-    cr, er, opt = task_ratios(res.cost[kept], res.expansions[kept], res.found[kept], base.cost[kept],
-                              base.expansions[kept])
-    return aggregate(cr, er, opt, res.found[kept])
+from upathfinder.scoring import keep_mask, score  # noqa: E402
+from upathfinder.suites import resolve_suite  # noqa: E402
 
 
 def main() -> None:
@@ -61,7 +55,7 @@ def main() -> None:
                                                                diagonal=diag)),
                            ("focal-gh", lambda b=b: focal_batch(maps, starts, goals, h, bound=b, key="gh",
                                                                 diagonal=diag))):
-            a = _summary(run(), base, kept)
+            a = score(run(), base, kept)
             key_rows.append((b, label, a))
     mean_exp = {k: float(np.mean([a["exp_ratio_mean"] for _, lab, a in key_rows if lab == k]))
                 for k in ("focal-h", "focal-gh")}

@@ -21,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import stamp, write_section  # noqa: E402
 
 import upathfinder  # noqa: E402
+from upathfinder.tasks import start_candidates  # noqa: E402
 
 SQRT2 = math.sqrt(2.0)
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,10 +38,10 @@ def far_tasks(size: int, n: int, density: float, seed: int):
         fin = np.isfinite(h)
         if fin.sum() < size:
             continue
-        cand = np.argwhere(fin & (h >= np.percentile(h[fin], 70)))
+        cand = start_candidates(h.ravel(), int(goal[0]) * size + int(goal[1]))
         grids.append(grid)
         goals.append(goal)
-        starts.append(tuple(cand[rng.integers(len(cand))]))
+        starts.append(divmod(int(cand[rng.integers(len(cand))]), size))
     return np.stack(grids), np.array(starts), np.array(goals)
 
 

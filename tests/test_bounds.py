@@ -16,7 +16,7 @@ from test_core import random_task as task
 from upathfinder.cli.main import main
 from upathfinder.core.focal import bounded_astar, bounded_batch, bounded_heuristic, focal_batch, focal_search
 from upathfinder.errors import InputError
-from upathfinder.eval.bounds import equal_bound, run_shared, section
+from upathfinder.eval.bounds import equal_bound, section
 from upathfinder.eval.evaluate import Evaluator, evaluate, prepare_planners, run_planners
 from upathfinder.io.suite import Suite
 from upathfinder.planners import BoundedPlanner, FocalPlanner, HeuristicPlanner, LearnedPlanner, get_planner
@@ -269,7 +269,7 @@ def test_evaluator_run_of_a_single_guided_planner_uses_its_search(maze_suite):
     p = FocalPlanner("focal:1.5", bound=1.5, guide=CountingGuide())
     with Evaluator(maze_suite, workers=2, show_progress=False) as ev:
         one = ev.run(p)
-        both = run_shared(ev, [p], np.arange(3))
+        both = ev.run_many([p], np.arange(3))
     direct = p.solve_batch(maze_suite.maps, maze_suite.starts, maze_suite.goals, maze_suite.diagonal)
     assert np.array_equal(one.expansions, direct.expansions) and np.array_equal(one.cost, direct.cost)
     assert np.array_equal(both[p.name].expansions, direct.expansions[:3])

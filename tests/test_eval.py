@@ -11,10 +11,10 @@ import pytest
 import upathfinder
 from upathfinder.cli.main import main
 from upathfinder.eval.evaluate import Evaluator, evaluate, prepare_planners
-from upathfinder.eval.metrics import METRIC_KEYS, aggregate, keep_mask, task_ratios
 from upathfinder.eval.report import crossover, frontier_gap, planner_label, run_report
 from upathfinder.io.suite import Suite, save_suite
 from upathfinder.planners import HeuristicPlanner, get_planner
+from upathfinder.scoring import METRIC_KEYS, aggregate, keep_mask, task_ratios
 
 SQ2 = math.sqrt(2.0)
 

@@ -68,7 +68,7 @@ def test_tiny_run_learns(tmp_path):
     vals = [v["val_loss"] for v in vals if v["event"] == "val"]
     print("val loss", vals)
     assert s["step"] == 32 and vals[-1] < 0.8 * vals[0]
-    assert "expansions_ratio" in s
+    assert {"optimal_found", "cost_ratio_mean", "exp_ratio_mean", "n"} <= set(s)  # planning metrics, scoring.PLAN_KEYS
     for name in ("best", "last"):
         m = load_model(tmp_path / name)
         assert m.config.skips and m.meta["samples_seen"] == 32 * 8
@@ -150,7 +150,8 @@ def test_cli_train(tmp_path, capsys):
 
 
 def test_train_gpu_script_on_cpu(tmp_path):
-    cmd = [sys.executable, str(ROOT / "scripts" / "train_gpu.py"), "--device", "cpu", "--out", str(tmp_path),
+    cmd = [sys.executable, str(ROOT / "scripts" / "release" / "train_gpu.py"), "--device", "cpu",
+           "--out", str(tmp_path),
            "--minutes", "0.1", "--size", "16", "--stages", "1", "--hidden", "32", "--attn-blocks", "1",
            "--samples", "64", "--epochs", "2", "--batch-size", "8", "--val-samples", "8", "--workers", "1",
            "--eval-tasks", "4", "--no-progress"]

@@ -13,7 +13,6 @@ import upathfinder.nn.train as T
 from upathfinder.core.astar import astar_batch
 from upathfinder.core.dijkstra import correction_factor
 from upathfinder.errors import InputError
-from upathfinder.eval.labels import verdict
 from upathfinder.io.suite import Suite
 from upathfinder.maps.registry import generate
 from upathfinder.nn.checkpoint import load_checkpoint
@@ -21,6 +20,7 @@ from upathfinder.nn.model import ModelConfig, UPathNet, octile_plane
 from upathfinder.nn.probe import PlanningProbe
 from upathfinder.nn.validate import cf_loss
 from upathfinder.nn.weights import load_model
+from upathfinder.scoring import verdict
 
 TINY = dict(size=16, hidden=32, stages=1, attn_blocks=1, device="cpu", progress=False, eval_tasks=0,
             bf16=False,

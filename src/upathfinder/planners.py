@@ -2,7 +2,9 @@
 
 ``get_planner(name)`` understands ``astar``, ``wastar:W``, ``upath[:WEIGHTS]``, ``transpath``, ``oracle``
 (A* with some heuristic and weight) and ``bounded:B[:WEIGHTS]``, ``focal:B[:WEIGHTS]`` (a learned guide with a
-guaranteed cost <= B * optimum, see :mod:`upathfinder.core.focal`); ``HeuristicPlanner`` wraps any heuristic a
+guaranteed cost <= B * optimum, see :mod:`upathfinder.core.focal`). A name is parsed once into a typed
+:class:`PlannerSpec` whose kind comes from the registry :data:`KINDS` (:func:`register_kind` adds one: the CLI
+help, the viewer's menu and the report labels follow). ``HeuristicPlanner`` wraps any heuristic a
 user computes in Python. ``planner.prepare(grid, goal)`` computes the heuristic of one goal once (the network
 sees only the map and the goal), and ``plan_many(grid, goal, starts)`` reuses it for many starts.
 """
@@ -16,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from upathfinder.core.astar import BatchResult, astar, astar_batch, check_heuristic, check_weight
-from upathfinder.core.dijkstra import CF_FLOOR, dijkstra_batch
+from upathfinder.core.dijkstra import dijkstra_batch, learned_heuristic
 from upathfinder.core.focal import bounded_astar, bounded_batch, check_bound, focal_batch, focal_search
 from upathfinder.core.grid import Diagonal, check_cell, check_grid, octile_batch
 from upathfinder.core.result import SearchResult
@@ -24,14 +26,53 @@ from upathfinder.errors import InputError
 
 __all__ = ["Planner", "AStarPlanner", "OraclePlanner", "LearnedPlanner", "HeuristicPlanner", "GuidedPlanner",
            "BoundedPlanner", "FocalPlanner", "PreparedGoal", "get_planner", "PLANNER_HELP", "FOCAL_DEFAULT_KEY",
+           "PlannerSpec", "PlannerKind", "PlannerOptions", "KINDS", "register_kind", "planner_help",
+           "SearchSpec", "share_guides",
            "octile_batch"]
-
-PLANNER_HELP = ("astar | wastar:W | upath[:WEIGHTS] | transpath | oracle | bounded:B[:WEIGHTS] | "
-                "focal:B[:WEIGHTS] | focal-h:B[:WEIGHTS] | focal-gh:B[:WEIGHTS]")
 #: FOCAL order of ``focal:B``: g + the learned h. Measured on UPF-64 (docs/benchmarks.md, bench_bounds.py):
 #: fewer expansions than ordering by h alone at every bound, and more optimal paths (h alone is greedy inside
 #: the bound and drifts to its edge). ``focal-h:B`` keeps the other order.
 FOCAL_DEFAULT_KEY = "gh"
+
+
+@dataclass(frozen=True)
+class SearchSpec:
+    """The search phase of a planner as data: what the evaluation's worker processes run (it is picklable).
+
+    Attributes:
+        kind: ``astar`` (A* with ``weight``), ``bounded`` / ``focal`` (the core's bounded A* and focal search
+            with ``bound`` and ``key``), ``planner`` (``planner.search_batch``: a subclass's own search, on the
+            heuristics of its heuristic phase) or ``solve`` (``planner.solve_batch``: a subclass's own
+            ``solve_batch``, heuristics included, so its whole time is search time).
+        planner: the planner of the ``planner`` and ``solve`` kinds (sent to the workers when it pickles;
+            otherwise the search runs in the evaluating process).
+
+    Example:
+        >>> g = np.zeros((1, 4, 4), bool)
+        >>> SearchSpec("astar").run(g, np.array([[0, 0]]), np.array([[3, 3]]), None, "squeeze").expansions.tolist()
+        [3]
+    """
+
+    kind: str = "astar"
+    weight: float = 1.0
+    bound: float = 1.0
+    key: str = FOCAL_DEFAULT_KEY
+    planner: Planner | None = field(default=None, compare=False)
+
+    def run(self, grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, heuristics: np.ndarray | None,
+            diagonal: Diagonal | str) -> BatchResult:
+        """Search N tasks (heuristics from the planner's heuristic phase; None = octile)."""
+        if self.kind == "astar":
+            return astar_batch(grids, starts, goals, heuristics=heuristics, weight=self.weight, diagonal=diagonal)
+        if self.kind == "bounded":
+            return bounded_batch(grids, starts, goals, heuristics, bound=self.bound, diagonal=diagonal)
+        if self.kind == "focal":
+            return focal_batch(grids, starts, goals, heuristics, bound=self.bound, key=self.key, diagonal=diagonal)
+        if self.kind == "planner":
+            return self.planner.search_batch(grids, starts, goals, heuristics, diagonal)
+        if self.kind == "solve":
+            return self.planner.solve_batch(grids, starts, goals, diagonal)
+        raise InputError(f"unknown search kind {self.kind!r} (expected astar, bounded, focal, planner, solve)")
 
 
 @dataclass
@@ -63,8 +104,37 @@ class Planner:
 
     def search_batch(self, grids: np.ndarray, starts: np.ndarray, goals: np.ndarray,
                      heuristics: np.ndarray | None, diagonal: Diagonal | str) -> BatchResult:
-        """The search phase alone, on heuristics from :meth:`heuristics` (A* with this planner's weight)."""
-        return astar_batch(grids, starts, goals, heuristics=heuristics, weight=self.weight, diagonal=diagonal)
+        """The search phase alone, on heuristics from :meth:`heuristics` (the core search of :meth:`kernel`:
+        A* with this planner's weight, bounded A* or focal search)."""
+        return self.kernel().run(grids, starts, goals, heuristics, diagonal)
+
+    def kernel(self) -> SearchSpec:
+        """The core search this class runs in :meth:`search_batch` (A* with ``weight``)."""
+        return SearchSpec("astar", weight=float(self.weight))
+
+    def search_spec(self) -> SearchSpec:
+        """What an evaluation runs in its search phase: the planner's own ``solve_batch`` or ``search_batch``
+        when its class overrides them, else its core search (:meth:`kernel`).
+
+        Example:
+            >>> get_planner("wastar:2").search_spec().weight, get_planner("focal:1.1").search_spec().kind
+            (2.0, 'focal')
+        """
+        cls = type(self)
+        if cls.solve_batch is not Planner.solve_batch:
+            return SearchSpec("solve", planner=self)
+        if cls.search_batch is not Planner.search_batch:
+            return SearchSpec("planner", planner=self)
+        return self.kernel()
+
+    def heuristic_key(self) -> tuple | None:
+        """Planners with equal keys compute the same heuristics (an evaluation computes them once for all);
+        ``("octile",)`` for none (the built-in octile), None when :meth:`search_spec` computes its own."""
+        if self.search_spec().kind == "solve":
+            return None
+        if type(self).heuristics is Planner.heuristics:
+            return ("octile",)
+        return ("object", id(self))
 
     def search(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int], heuristic: np.ndarray | None,
                diagonal: Diagonal | str, record_order: bool = False) -> SearchResult:
@@ -120,6 +190,15 @@ class Planner:
     def warm_up(self) -> None:
         """Load whatever the planner needs before its first prediction (weights); nothing for octile planners."""
 
+    def weights_used(self) -> tuple[str, ...]:
+        """The weights (shipped names or files) this planner loads, its guide's included; () for none.
+
+        Example:
+            >>> get_planner("astar").weights_used(), get_planner("focal:1.1:upath-beta-64").weights_used()
+            ((), ('upath-beta-64',))
+        """
+        return ()
+
     def plan_many(self, grid: np.ndarray, goal: Sequence[int], starts: Sequence[Sequence[int]],
                   diagonal: Diagonal | str = Diagonal.SQUEEZE) -> list[SearchResult]:
         """Solve many starts to one goal with one heuristic computation (one network call).
@@ -163,6 +242,10 @@ class OraclePlanner(Planner):
 
     def heuristics(self, grids, goals, diagonal, batch_size=32):
         return dijkstra_batch(grids, goals, diagonal)
+
+    def heuristic_key(self):
+        own = type(self).heuristics is OraclePlanner.heuristics and self.search_spec().kind != "solve"
+        return ("oracle",) if own else super().heuristic_key()
 
 
 @dataclass
@@ -218,7 +301,8 @@ class HeuristicPlanner(Planner):
 
 @dataclass
 class LearnedPlanner(Planner):
-    """A* with h = h_oct / max(cf, 1e-9), cf predicted by a network (``upath`` or ``transpath``)."""
+    """A* with h = h_oct / clip(cf, 1e-9, 1) (:func:`~upathfinder.core.dijkstra.learned_heuristic`), cf predicted
+    by a network (``upath`` or ``transpath``)."""
 
     weights: str = "upath"
     device: str = "cpu"
@@ -232,6 +316,9 @@ class LearnedPlanner(Planner):
     def warm_up(self) -> None:
         """Load the weights now (so that the first ``plan_timed`` measures prediction, not loading)."""
         _ = self.model
+
+    def weights_used(self) -> tuple[str, ...]:
+        return (self.weights,)
 
     @property
     def model(self):
@@ -250,8 +337,16 @@ class LearnedPlanner(Planner):
 
     def heuristics(self, grids, goals, diagonal, batch_size=32):
         grids3 = grids if grids.ndim == 3 else grids[None]
-        cf = self.predict(grids3, goals, batch_size)
-        return octile_batch(grids3.shape[1:], goals) / np.maximum(cf.astype(np.float64), CF_FLOOR)
+        return learned_heuristic(self.predict(grids3, goals, batch_size), np.asarray(goals))
+
+    def heuristic_key(self):
+        if type(self).heuristics is not LearnedPlanner.heuristics or self.search_spec().kind == "solve":
+            return super().heuristic_key()
+        return ("learned", str(self.weights), self.device, bool(self.fast), self.backend)
+
+    def __getstate__(self) -> dict:
+        # sent to worker processes without the loaded network (it is loaded again there if ever needed)
+        return {**self.__dict__, "_model": None}
 
 
 @dataclass
@@ -259,7 +354,7 @@ class GuidedPlanner(Planner):
     """A learned (or any) ``guide`` heuristic searched with a guaranteed cost <= ``bound`` * optimum.
 
     The heuristic phase is the guide's (the network for a learned guide); the bound is applied in the
-    search phase, so one prediction serves every bound (see :func:`upathfinder.eval.bounds.run_shared`).
+    search phase, so one prediction serves every bound (see :meth:`upathfinder.eval.evaluate.Evaluator.run_many`).
     """
 
     bound: float = 1.0
@@ -274,18 +369,28 @@ class GuidedPlanner(Planner):
     def warm_up(self) -> None:
         self.guide.warm_up()
 
+    def weights_used(self) -> tuple[str, ...]:
+        return self.guide.weights_used()
+
     def heuristics(self, grids, goals, diagonal, batch_size=32):
         g3 = grids if grids.ndim == 3 else grids[None]
         h = self.guide.heuristics(g3, goals, diagonal, batch_size)
         return octile_batch(g3.shape[1:], np.asarray(goals)) if h is None else h
+
+    def heuristic_key(self):
+        if type(self).heuristics is not GuidedPlanner.heuristics or self.search_spec().kind == "solve":
+            return super().heuristic_key()
+        key = self.guide.heuristic_key()
+        # an octile guide is None in its own phase but a map here; a guide with its own solve shares nothing
+        return ("octile", "map") if key == ("octile",) else key if key is not None else ("object", id(self))
 
 
 @dataclass
 class BoundedPlanner(GuidedPlanner):
     """A* with h_B = min(max(h, h_oct), B * h_oct) and re-opening: cost <= B * optimum; B = 1 is A*."""
 
-    def search_batch(self, grids, starts, goals, heuristics, diagonal):
-        return bounded_batch(grids, starts, goals, heuristics, bound=self.bound, diagonal=diagonal)
+    def kernel(self) -> SearchSpec:
+        return SearchSpec("bounded", bound=float(self.bound))
 
     def search(self, grid, start, goal, heuristic, diagonal, record_order=False):
         return bounded_astar(grid, start, goal, heuristic, bound=self.bound, diagonal=diagonal,
@@ -298,8 +403,8 @@ class FocalPlanner(GuidedPlanner):
 
     key: str = FOCAL_DEFAULT_KEY
 
-    def search_batch(self, grids, starts, goals, heuristics, diagonal):
-        return focal_batch(grids, starts, goals, heuristics, bound=self.bound, key=self.key, diagonal=diagonal)
+    def kernel(self) -> SearchSpec:
+        return SearchSpec("focal", bound=float(self.bound), key=self.key)
 
     def search(self, grid, start, goal, heuristic, diagonal, record_order=False):
         # The focal kernel keeps no expansion order: the result's ``order`` stays None (the viewer then
@@ -307,35 +412,219 @@ class FocalPlanner(GuidedPlanner):
         return focal_search(grid, start, goal, heuristic, bound=self.bound, key=self.key, diagonal=diagonal)
 
 
-_GUIDED = {"bounded": (BoundedPlanner, {}), "focal": (FocalPlanner, {}), "focal-h": (FocalPlanner, {"key": "h"}),
-           "focal-gh": (FocalPlanner, {"key": "gh"})}
+# ------------------------------------------------------------------------------------------- planner names
 
 
-def _number(name: str, text: str, what: str, example: str) -> float:
-    """Parse the numeric argument of a planner name (one-line errors that name the planner)."""
-    if not text.strip():
-        raise InputError(f"planner {name!r}: give a {what}, e.g. {example}")
-    try:
-        x = float(text)
-    except ValueError:
-        raise InputError(f"planner {name!r}: {what} {text!r} is not a number") from None
-    if not np.isfinite(x) or x < 1:
-        raise InputError(f"planner {name!r}: {what} must be a finite number >= 1, got {text}")
-    return x
+@dataclass(frozen=True)
+class PlannerOptions:
+    """How learned planners run (not part of a planner's name): device, bf16, inference backend."""
+
+    device: str = "cpu"
+    fast: bool = False
+    backend: str = "auto"
 
 
-def _learned(name: str, weights: str, device: str, fast: bool, backend: str) -> LearnedPlanner:
-    return LearnedPlanner(name, weights=weights, device=device, fast=fast, backend=backend)
+@dataclass(frozen=True)
+class PlannerKind:
+    """One kind of planner name, ``kind[:NUMBER][:WEIGHTS]``: its grammar and how it is built.
+
+    Attributes:
+        name: the kind (``wastar``), lower case.
+        build: ``build(spec, name, options) -> Planner``; ``name`` is the name as given.
+        number: what the kind's required number is (``weight``, ``bound``), None when it takes none.
+        placeholder: the number's letter in the help text (``W``, ``B``).
+        check: the number's rule (a core validator such as ``check_weight``); applied once, by the spec.
+        default: the number the viewer's menu proposes.
+        weights: the kind takes an optional ``WEIGHTS`` (a shipped name or a file; default: the shipped default).
+        learned: a network predicts the heuristic (the viewer offers such kinds for its cf layer).
+        summary: one line for help texts.
+    """
+
+    name: str
+    build: Callable[[PlannerSpec, str, PlannerOptions], Planner] = field(repr=False)
+    number: str | None = None
+    placeholder: str = ""
+    check: Callable[[float], float] | None = field(default=None, repr=False)
+    default: float | None = None
+    weights: bool = False
+    learned: bool = False
+    summary: str = ""
+
+    @property
+    def form(self) -> str:
+        """The kind's grammar as the help shows it (``bounded:B[:WEIGHTS]``)."""
+        return (self.name + (f":{self.placeholder}" if self.number else "")
+                + ("[:WEIGHTS]" if self.weights else ""))
+
+    def to_json(self) -> dict:
+        """The kind as the viewer's API sends it."""
+        return {"kind": self.name, "form": self.form, "number": self.number, "default": self.default,
+                "weights": self.weights, "learned": self.learned, "summary": self.summary}
+
+
+#: The planner kinds by name, in help order; :func:`register_kind` adds one.
+KINDS: dict[str, PlannerKind] = {}
+
+
+def register_kind(kind: PlannerKind) -> PlannerKind:
+    """Add a planner kind (its name then works in ``get_planner``, the CLI, the viewer's menu and reports).
+
+    Example:
+        >>> register_kind(KINDS["astar"]).form
+        'astar'
+    """
+    if kind.name != kind.name.strip().lower() or not kind.name or ":" in kind.name:
+        raise InputError(f"planner kind {kind.name!r}: a kind is a lower-case word without ':'")
+    if (kind.number is None) != (kind.check is None) or (kind.number is not None and not kind.placeholder):
+        raise InputError(f"planner kind {kind.name!r}: a number needs its check and its placeholder")
+    KINDS[kind.name] = kind
+    return kind
+
+
+def planner_help() -> str:
+    """Every kind's form, ``astar | wastar:W | ...`` (the CLI help and the unknown-name error)."""
+    return " | ".join(k.form for k in KINDS.values())
+
+
+def _fmt_number(x: float) -> str:
+    short = f"{x:g}"
+    return short if float(short) == x else repr(x)
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """A planner name, parsed and validated: ``kind[:NUMBER][:WEIGHTS]`` (the one parser of planner names).
+
+    Attributes:
+        kind: a key of :data:`KINDS`.
+        number: the kind's number (a WA* weight, a bound), checked by the kind's rule; None when it takes none.
+        weights: a shipped weights name or a file, for kinds that load weights; None = the shipped default.
+
+    Example:
+        >>> spec = PlannerSpec.parse("Bounded:1.050:upath-beta-64")
+        >>> spec.kind, spec.number, spec.weights, str(spec)
+        ('bounded', 1.05, 'upath-beta-64', 'bounded:1.05:upath-beta-64')
+        >>> str(PlannerSpec("wastar", 2.0))
+        'wastar:2'
+    """
+
+    kind: str
+    number: float | None = None
+    weights: str | None = None
+
+    def __post_init__(self) -> None:
+        k = KINDS.get(self.kind)
+        if k is None:
+            raise InputError(f"unknown planner kind {self.kind!r} (expected {planner_help()})")
+        if k.number is None:
+            if self.number is not None:
+                raise InputError(f"planner {self.kind!r} takes no number (expected {k.form})")
+        elif self.number is None:
+            raise InputError(f"planner {self.kind!r}: give a {k.number}, e.g. {k.name}:{k.default:g}")
+        else:
+            object.__setattr__(self, "number", k.check(self.number))
+        if self.weights is not None and not k.weights:
+            raise InputError(f"planner {self.kind!r} loads no weights (expected {k.form})")
+
+    @property
+    def info(self) -> PlannerKind:
+        """The kind's registry entry."""
+        return KINDS[self.kind]
+
+    def __str__(self) -> str:
+        out = self.kind
+        if self.number is not None:
+            out += f":{_fmt_number(self.number)}"
+        if self.weights is not None:
+            out += f":{self.weights}"
+        return out
+
+    @classmethod
+    def parse(cls, name: str) -> PlannerSpec:
+        """Parse a planner name; errors are one line naming it.
+
+        Raises:
+            InputError: unknown kind, a missing or non-numeric number, a number out of range, an argument
+                the kind does not take.
+        """
+        if not isinstance(name, str):
+            raise InputError(f"a planner name must be a string, got {type(name).__name__}")
+        head, _, rest = name.partition(":")
+        k = KINDS.get(head.strip().lower())
+        if k is None:
+            raise InputError(f"unknown planner {name!r} (expected {planner_help()})")
+        number = None
+        if k.number is not None:
+            text, _, rest = rest.partition(":")
+            if not text.strip():
+                raise InputError(f"planner {name!r}: give a {k.number}, e.g. {k.name}:{k.default:g}")
+            try:
+                number = float(text)
+            except ValueError:
+                raise InputError(f"planner {name!r}: {k.number} {text!r} is not a number") from None
+        elif rest and not k.weights:
+            raise InputError(f"planner {name!r}: {k.name} takes no argument (expected {k.form})")
+        weights = rest.strip() or None
+        if weights is not None and not k.weights:
+            raise InputError(f"planner {name!r}: {k.name} takes no weights (expected {k.form})")
+        try:
+            return cls(k.name, number, weights)
+        except InputError as e:
+            raise InputError(f"planner {name!r}: {e}") from None
+
+    def build(self, name: str | None = None, options: PlannerOptions = PlannerOptions()) -> Planner:
+        """The planner this spec names (``name``: its name as given, default ``str(self)``)."""
+        return self.info.build(self, str(self) if name is None else name, options)
+
+
+def _learned(name: str, weights: str, o: PlannerOptions) -> LearnedPlanner:
+    return LearnedPlanner(name, weights=weights, device=o.device, fast=o.fast, backend=o.backend)
+
+
+def _guided(cls: type[GuidedPlanner], **extra) -> Callable[[PlannerSpec, str, PlannerOptions], Planner]:
+    def build(spec: PlannerSpec, name: str, o: PlannerOptions) -> Planner:
+        w = spec.weights or "upath"
+        return cls(name, bound=spec.number, guide=_learned(f"upath:{w}", w, o), **extra)
+
+    return build
+
+
+_BOUND = {"number": "bound", "placeholder": "B", "check": check_bound, "default": 1.05, "weights": True,
+          "learned": True}
+for _kind in (
+    PlannerKind("astar", lambda spec, name, o: AStarPlanner(name), summary="A* with the octile heuristic"),
+    PlannerKind("wastar", lambda spec, name, o: AStarPlanner(name, spec.number), number="weight",
+                placeholder="W", check=check_weight, default=2.0, summary="Weighted A*, f = g + W h_oct"),
+    PlannerKind("upath", lambda spec, name, o: _learned(name, spec.weights or "upath", o), weights=True,
+                learned=True, summary="A* with the learned h (shipped default model, or WEIGHTS)"),
+    PlannerKind("transpath", lambda spec, name, o: _learned(name, "transpath", o), learned=True,
+                summary="A* with TransPath's cf model"),
+    PlannerKind("oracle", lambda spec, name, o: OraclePlanner(name), summary="A* with the exact h*"),
+    PlannerKind("bounded", _guided(BoundedPlanner), **_BOUND,
+                summary="A* with h_B = min(max(h, h_oct), B h_oct): cost <= B x optimum"),
+    PlannerKind("focal", _guided(FocalPlanner), **_BOUND,
+                summary="focal search, FOCAL on g + h: cost <= B x optimum"),
+    PlannerKind("focal-h", _guided(FocalPlanner, key="h"), **_BOUND,
+                summary="focal search, FOCAL on h: cost <= B x optimum"),
+    PlannerKind("focal-gh", _guided(FocalPlanner, key="gh"), **_BOUND,
+                summary="focal search, FOCAL on g + h (as focal): cost <= B x optimum"),
+):
+    register_kind(_kind)
+
+
+#: The forms of the kinds above (:func:`planner_help` also lists kinds registered later).
+PLANNER_HELP = planner_help()
 
 
 def get_planner(name: str, *, device: str = "cpu", fast: bool = False, backend: str = "auto") -> Planner:
-    """Build a planner from its command-line name (the one place planner names are parsed).
+    """Build a planner from its command-line name (parsed by :meth:`PlannerSpec.parse`).
 
     Args:
         name: ``astar``, ``wastar:W``, ``upath`` (shipped default), ``upath:PATH_OR_NAME``, ``transpath``,
             ``oracle``, ``bounded:B[:WEIGHTS]``, ``focal:B[:WEIGHTS]`` (FOCAL ordered by
             :data:`FOCAL_DEFAULT_KEY`), ``focal-h:B[:WEIGHTS]`` / ``focal-gh:B[:WEIGHTS]`` (FOCAL ordered by
-            h / by g + h). B >= 1; WEIGHTS as for ``upath`` (default: the shipped default model).
+            h / by g + h), or any kind added with :func:`register_kind`. B >= 1; WEIGHTS as for ``upath``
+            (default: the shipped default model).
         device: device for learned planners.
         fast: bf16 inference for learned planners.
         backend: inference backend for learned planners (``auto``, ``torch``, ``torch-bf16``, ``onnxruntime``).
@@ -347,24 +636,21 @@ def get_planner(name: str, *, device: str = "cpu", fast: bool = False, backend: 
         >>> get_planner("wastar:2").weight, get_planner("focal:1.05").bound
         (2.0, 1.05)
     """
-    kind, _, arg = name.partition(":")
-    kind = kind.strip().lower()
-    if kind == "astar" and not arg:
-        return AStarPlanner(name)
-    if kind == "wastar":
-        return AStarPlanner(name, check_weight(_number(name, arg, "weight", "wastar:2")))
-    if kind == "oracle" and not arg:
-        return OraclePlanner(name)
-    if kind == "transpath" and not arg:
-        return _learned(name, "transpath", device, fast, backend)
-    if kind == "upath":
-        return _learned(name, arg or "upath", device, fast, backend)
-    if kind in _GUIDED:
-        cls, extra = _GUIDED[kind]
-        text, _, weights = arg.partition(":")
-        bound = _number(name, text, "bound", f"{kind}:1.05")
-        guide = _learned(f"upath:{weights or 'upath'}", weights.strip() or "upath", device, fast, backend)
-        return cls(name, bound=bound, guide=guide, **extra)
-    raise InputError(f"unknown planner {name!r} (expected {PLANNER_HELP})")
+    return PlannerSpec.parse(name).build(name, PlannerOptions(device, fast, backend))
 
 
+def share_guides(planners: Sequence[Planner]) -> None:
+    """Make guided planners whose guides are the same model share one guide object (one model load).
+
+    Example:
+        >>> ps = [get_planner("bounded:1.1"), get_planner("focal:1.1")]
+        >>> share_guides(ps); ps[0].guide is ps[1].guide
+        True
+    """
+    first: dict[tuple, Planner] = {}
+    for p in planners:
+        if isinstance(p, GuidedPlanner):
+            g = p.guide
+            key = (("learned", str(g.weights), g.device, bool(g.fast)) if isinstance(g, LearnedPlanner)
+                   else ("object", id(g)))
+            p.guide = first.setdefault(key, g)

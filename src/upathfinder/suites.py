@@ -25,7 +25,7 @@ from upathfinder.procs import stop_pool, worker_died, worker_init
 from upathfinder.progress import progress
 from upathfinder.tasks import DEFAULT_MAX_TRIES, make_task
 
-__all__ = ["build_suite", "NAMED_SUITES", "cache_dir", "named_suite_path", "ensure_named_suite"]
+__all__ = ["build_suite", "NAMED_SUITES", "cache_dir", "named_suite_path", "ensure_named_suite", "resolve_suite"]
 
 #: Named suites: the paper's UPF-64 and UPF-128 (10 topologies x 2,000 tasks, seed 0, squeeze).
 NAMED_SUITES: dict[str, dict[str, object]] = {
@@ -165,3 +165,33 @@ def ensure_named_suite(name: str, *, workers: int | None = None, show_progress: 
                         spec["diagonal"], workers=workers, show_progress=show_progress)
     path.parent.mkdir(parents=True, exist_ok=True)
     return save_suite(suite, path)
+
+
+def resolve_suite(suite: Suite | str | os.PathLike, per_topology: int | None = None) -> tuple[Suite, str]:
+    """A suite and the path it came from, from a :class:`Suite`, a named suite or a file.
+
+    Args:
+        suite: a Suite, ``"upf64"``/``"upf128"`` (built and cached on first use), or a ``.npz`` path.
+        per_topology: keep only the first N tasks of each topology.
+
+    Raises:
+        FormatError: the file is missing or not a valid suite.
+
+    Example:
+        >>> s = Suite(np.zeros((2, 4, 4), bool), np.zeros((2, 2), np.int64), np.full((2, 2), 3),
+        ...           np.array(["a", "b"]), np.full(2, 3 * 2 ** 0.5))
+        >>> resolve_suite(s, per_topology=1)[1]
+        '<memory>'
+    """
+    if isinstance(suite, Suite):
+        s, where = suite, suite.source or "<memory>"
+    else:
+        text = os.fspath(suite)
+        if text in NAMED_SUITES and not os.path.exists(text):
+            where = str(ensure_named_suite(text))
+        else:
+            where = text
+        s = load_suite(where)
+    if per_topology is not None:
+        s = s.select(per_topology=int(per_topology))
+    return s, where

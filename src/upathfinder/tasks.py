@@ -22,7 +22,7 @@ from upathfinder.errors import InputError
 from upathfinder.maps.registry import get_generator
 
 __all__ = ["Task", "H_MIN_64", "START_PERCENTILE", "OCTILE_MARGIN", "DEFAULT_MAX_TRIES", "h_min",
-           "sample_task", "task_rng", "make_task", "sample_tasks"]
+           "start_candidates", "sample_task", "task_rng", "make_task", "sample_tasks"]
 
 H_MIN_64 = 553.0
 START_PERCENTILE = 70.0
@@ -61,6 +61,27 @@ def h_min(shape: tuple[int, int]) -> float:
     return H_MIN_64 * (shape[0] * shape[1]) / 4096.0
 
 
+def start_candidates(hstar: np.ndarray, goal: int) -> np.ndarray:
+    """The cells a start is drawn from (flat indices, ascending): finite h* at or above the
+    :data:`START_PERCENTILE` of all finite h* values (the goal's 0 included), the goal itself excluded.
+
+    The one start rule of the suites, the training validation's tasks and the core benchmark.
+
+    Args:
+        hstar: cost-to-go of every cell of one map, flattened (``dijkstra(grid, goal).ravel()``).
+        goal: the goal's flat index.
+
+    Example:
+        >>> start_candidates(np.array([0.0, 1.0, 2.0, 3.0, np.inf]), 0).tolist()
+        [3]
+    """
+    hstar = np.asarray(hstar, dtype=np.float64).ravel()
+    finite = np.isfinite(hstar)
+    threshold = np.percentile(hstar[finite], START_PERCENTILE)
+    candidates = np.flatnonzero(finite & (hstar >= threshold))
+    return candidates[candidates != goal]
+
+
 def sample_task(grid: np.ndarray, rng: np.random.Generator, *,
                 diagonal: Diagonal | str = Diagonal.SQUEEZE) -> Task | None:
     """Draw goal and start on one map by the UPF rule; ``None`` when the map/goal pair is rejected.
@@ -79,13 +100,9 @@ def sample_task(grid: np.ndarray, rng: np.random.Generator, *,
     g = int(free[rng.integers(free.size)])
     goal = (g // w, g % w)
     hstar = dijkstra(grid, goal, diagonal).ravel()
-    finite = np.isfinite(hstar)
-    values = hstar[finite]
-    if values.sum() < h_min(grid.shape):
+    if hstar[np.isfinite(hstar)].sum() < h_min(grid.shape):
         return None
-    threshold = np.percentile(values, START_PERCENTILE)
-    candidates = np.flatnonzero(finite & (hstar >= threshold))
-    candidates = candidates[candidates != g]
+    candidates = start_candidates(hstar, g)
     if candidates.size == 0:
         return None
     s = int(candidates[rng.integers(candidates.size)])

@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     out = output_dir(args.out, "--out")
     # what run_report would refuse, refused before the suite is built
     from upathfinder.eval.sections import _check_batch_sizes
-    from upathfinder.nn.infer import resolve_device
+    from upathfinder.nn.device import resolve_device
 
     _check_batch_sizes(args.batch_sizes)
     at_least(args.workers, "--workers")

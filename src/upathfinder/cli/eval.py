@@ -21,12 +21,13 @@ __all__ = ["register", "run"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from upathfinder.planners import planner_help
+
     p = sub.add_parser("eval", help="evaluate planners on a suite against A*",
                        description=__doc__.split("\n\nExample")[0].replace("``", ""))
     p.add_argument("--suite", required=True, help="suite .npz file, or upf64 / upf128 (built and cached on first use)")
     p.add_argument("--planner", action="append", dest="planners", metavar="NAME",
-                   help="astar | wastar:W | upath[:WEIGHTS] | transpath | oracle | bounded:B[:WEIGHTS] | "
-                        "focal:B[:WEIGHTS] (repeat; default astar)")
+                   help=f"{planner_help()} (repeat; default astar)")
     p.add_argument("--batch-size", type=int, default=32, help="network batch size (default 32)")
     p.add_argument("--workers", type=int, default=None, help="search processes (default: all cores)")
     p.add_argument("--device", default="cpu", help="network device: cpu | cuda | cuda:N (default cpu)")

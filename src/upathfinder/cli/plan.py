@@ -13,7 +13,7 @@ __all__ = ["register", "run", "read_starts"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from upathfinder.planners import PLANNER_HELP
+    from upathfinder.planners import planner_help
 
     p = sub.add_parser("plan", help="plan one path (or many starts to one goal) on a .map file",
                        description="Plan a path on a Moving AI .map file and print the result: planner, "
@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="text file of start cells, one ROW,COL per line ('#' comments, blank lines ignored)")
     p.add_argument("--goal", type=cell, required=True, help="goal cell ROW,COL")
     p.add_argument("--planner", default="astar",
-                   help=f"{PLANNER_HELP} (default astar); W, B >= 1, WEIGHTS = a shipped name or a .safetensors path")
+                   help=f"{planner_help()} (default astar); W, B >= 1, WEIGHTS = a shipped name or a .safetensors path")
     add_diagonal(p)
     p.add_argument("--json", action="store_true", help="print JSON to stdout (a list with --starts)")
     p.add_argument("--png", help="write a picture (with --start): expanded cells (magenta), path (green)")

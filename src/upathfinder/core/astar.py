@@ -65,7 +65,7 @@ def check_factor(value: object, name: str, meaning: str) -> float:
     except (TypeError, ValueError):
         raise InputError(f"{name} must be a number, got {value!r}") from None
     if not math.isfinite(v) or v < 1:
-        raise InputError(f"{name} must be a finite number >= 1 ({meaning}), got {value!r}")
+        raise InputError(f"{name} must be a finite number >= 1, got {value!r} ({meaning})")
     return v
 
 

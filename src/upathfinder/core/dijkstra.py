@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from upathfinder.core._lazy import kernels as K
-from upathfinder.core.grid import Diagonal, check_cell, check_grid, diagonal_code, octile
+from upathfinder.core.grid import Diagonal, check_cell, check_grid, diagonal_code, octile, octile_batch
 from upathfinder.errors import InputError
 
 __all__ = ["dijkstra", "dijkstra_batch", "correction_factor", "learned_heuristic", "CF_FLOOR", "CF_SLACK"]
@@ -108,24 +108,25 @@ def correction_factor(grid: np.ndarray, goal: Sequence[int],
     return cf_from_hstar(grid, goal, hstar)
 
 
-def learned_heuristic(cf: np.ndarray, goal: Sequence[int]) -> np.ndarray:
-    """The per-cell heuristic A* uses with a (predicted) correction factor: h = h_oct / max(cf, 1e-9).
+def learned_heuristic(cf: np.ndarray, goal: Sequence[int] | np.ndarray) -> np.ndarray:
+    """The per-cell heuristic A* uses with a (predicted) correction factor: h = h_oct / clip(cf, 1e-9, 1).
 
-    This is the UPath / TransPath heuristic: cf = 1 gives the octile distance, smaller cf scales it up
-    towards the true cost-to-go (cf = h_oct / h* gives h = h* exactly), and cf near 0 makes a cell look
-    unreachable (h up to 1e9 * h_oct) without ever making it ``inf`` (so the search stays complete).
-    Pass the result as ``astar(..., heuristic=h)``.
+    This is the UPath / TransPath heuristic and the one place it is computed (planners, the training probe and
+    validation call it): cf = 1 gives the octile distance, smaller cf scales it up towards the true cost-to-go
+    (cf = h_oct / h* gives h = h* exactly), and cf near 0 makes a cell look unreachable (h up to 1e9 * h_oct)
+    without ever making it ``inf`` (so the search stays complete). Pass the result as ``astar(..., heuristic=h)``.
 
     Args:
-        cf: real (H, W) array in [0, 1] (a network's output, or ``correction_factor``'s target). Values above 1
-            by at most 1e-6 (float error) are clamped to 1; anything else outside [0, 1] is refused.
-        goal: (row, col) inside the (H, W) shape; h is 0 there.
+        cf: real (H, W) array in [0, 1] (a network's output, or ``correction_factor``'s target), or (N, H, W)
+            for N tasks. Values above 1 by at most 1e-6 (float error) are clamped to 1; anything else outside
+            [0, 1] is refused.
+        goal: (row, col) inside the (H, W) shape (h is 0 there), or (N, 2) goals for an (N, H, W) cf.
 
     Returns:
-        float64 (H, W): h >= h_oct everywhere, 0 at the goal.
+        float64 (H, W) or (N, H, W): h >= h_oct everywhere, 0 at the goal.
 
     Raises:
-        InputError: cf not 2-D, not real, NaN or out of range; goal not a cell of cf's shape.
+        InputError: cf not 2-D or 3-D, not real, NaN or out of range; a goal not a cell of cf's shape.
 
     Example:
         >>> import numpy as np
@@ -136,13 +137,15 @@ def learned_heuristic(cf: np.ndarray, goal: Sequence[int]) -> np.ndarray:
         >>> cf, _ = correction_factor(g, (0, 3))          # the exact cf gives h = h*: A* walks straight in
         >>> astar(g, (0, 0), (0, 3), heuristic=learned_heuristic(cf, (0, 3))).expansions
         3
+        >>> learned_heuristic(np.ones((2, 1, 3)), np.array([[0, 0], [0, 2]])).tolist()
+        [[[0.0, 1.0, 2.0]], [[2.0, 1.0, 0.0]]]
     """
     if not isinstance(cf, np.ndarray) or cf.dtype.kind not in "fiu":
         desc = f"dtype {cf.dtype}" if isinstance(cf, np.ndarray) else type(cf).__name__
         raise InputError(f"cf must be a real-valued numpy array, got {desc}")
     cf = np.asarray(cf, dtype=np.float64)
-    if cf.ndim != 2 or 0 in cf.shape:
-        raise InputError(f"cf must be a non-empty 2-D array (H, W), got shape {cf.shape}")
+    if cf.ndim not in (2, 3) or 0 in cf.shape:
+        raise InputError(f"cf must be a non-empty 2-D array (H, W) or 3-D (N, H, W), got shape {cf.shape}")
     if np.isnan(cf).any():
         at = tuple(int(x) for x in np.argwhere(np.isnan(cf))[0])
         raise InputError(f"cf has NaN at {at}")
@@ -150,5 +153,18 @@ def learned_heuristic(cf: np.ndarray, goal: Sequence[int]) -> np.ndarray:
     if bad.any():
         at = tuple(int(x) for x in np.argwhere(bad)[0])
         raise InputError(f"cf must lie in [0, 1], got {cf[at]:g} at {at}")
-    t = check_cell(np.zeros(cf.shape, dtype=np.bool_), goal, "goal")
-    return octile(cf.shape, t) / np.clip(cf, CF_FLOOR, 1.0)
+    shape = cf.shape[-2:]
+    free = np.zeros(shape, dtype=np.bool_)
+    if cf.ndim == 2:
+        h_oct = octile(shape, check_cell(free, goal, "goal"))
+    else:
+        goals = np.asarray(goal)
+        if goals.shape != (cf.shape[0], 2):
+            raise InputError(f"goals must have shape {(cf.shape[0], 2)} for cf of shape {cf.shape}, "
+                             f"got {goals.shape}")
+        # integer goals are checked at once; anything else goal by goal (the first bad one is named)
+        if goals.dtype.kind not in "iu" or np.any((goals < 0) | (goals >= np.array(shape))):
+            for j, t in enumerate(goals):
+                check_cell(free, t, f"goal {j}")
+        h_oct = octile_batch(shape, goals)
+    return h_oct / np.clip(cf, CF_FLOOR, 1.0)

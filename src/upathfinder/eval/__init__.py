@@ -9,7 +9,7 @@ Example:
 """
 
 from upathfinder.eval.evaluate import EvalResult, Evaluator, PlannerRun, evaluate, resolve_suite
-from upathfinder.eval.metrics import aggregate, keep_mask, task_ratios
+from upathfinder.scoring import aggregate, keep_mask, task_ratios
 
 __all__ = ["EvalResult", "Evaluator", "PlannerRun", "evaluate", "resolve_suite", "aggregate", "keep_mask",
            "task_ratios", "run_report"]

@@ -1,29 +1,19 @@
-"""Bounded and focal planners in an evaluation: one prediction per guide, and the equal-bound comparison.
+"""The equal-bound experiment of the report: WA* (w = B), ``bounded:B`` and ``focal:B`` at the same bounds.
 
-A guided planner (``bounded:B``, ``focal:B``; :class:`~upathfinder.planners.GuidedPlanner`) needs the guide's
-heuristic only, whatever its bound, and the network's prediction depends only on (map, goal). So planners that
-share a guide are run together, block by block: the guide predicts a block once (timed as ``predict_s`` of
-every planner of the group, since that is what each of them would cost alone) and every planner searches it
-(its own ``search_s``). The search runs in this process: it is the core's compiled search, as fast as A*'s, and
-the network dominates the time.
-
-The equal-bound comparison runs, for every B in :data:`BOUNDS`, WA* with w = B, ``bounded:B`` and ``focal:B``
-with one guide (the shipped default model): three planners that all guarantee cost <= B * optimum.
+For every B in :data:`BOUNDS` it runs WA* with w = B, ``bounded:B`` and ``focal:B`` with one guide (the shipped
+default model): three planners that all guarantee cost <= B * optimum. The guided planners share the guide's
+heuristic, so :meth:`~upathfinder.eval.evaluate.Evaluator.run_many` predicts once for all of them.
 """
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
-from upathfinder.eval.evaluate import _BLOCK_BYTES, _BLOCK_TASKS, Evaluator
-from upathfinder.eval.labels import _wname
-from upathfinder.eval.results import EvalResult, PlannerRun, _pct
+from upathfinder.eval.evaluate import Evaluator
+from upathfinder.eval.results import EvalResult, _pct
 from upathfinder.planners import (
     FOCAL_DEFAULT_KEY,
     AStarPlanner,
@@ -32,10 +22,10 @@ from upathfinder.planners import (
     GuidedPlanner,
     LearnedPlanner,
     Planner,
+    PlannerSpec,
 )
-from upathfinder.progress import progress as _progress
 
-__all__ = ["BOUNDS", "run_shared", "share_guides", "equal_bound", "section"]
+__all__ = ["BOUNDS", "equal_bound", "section"]
 
 #: The bounds of the equal-bound comparison.
 BOUNDS = (1.01, 1.02, 1.05, 1.1, 1.2, 1.5, 2.0)
@@ -44,100 +34,10 @@ _BOUND_SLACK = 1e-9
 _KEY_TEXT = {"h": "the guide's h", "gh": "g + the guide's h"}
 
 
-def _guide_key(guide: Planner) -> tuple:
-    if isinstance(guide, LearnedPlanner):
-        return ("learned", str(guide.weights), guide.device, bool(guide.fast))
-    return ("object", id(guide))
-
-
-def share_guides(planners: Sequence[Planner]) -> None:
-    """Make guided planners whose guides are the same model share one guide object (one model load).
-
-    Example:
-        >>> from upathfinder.planners import get_planner
-        >>> ps = [get_planner("bounded:1.1"), get_planner("focal:1.1")]
-        >>> share_guides(ps); ps[0].guide is ps[1].guide
-        True
-    """
-    first: dict[tuple, Planner] = {}
-    for p in planners:
-        if isinstance(p, GuidedPlanner):
-            p.guide = first.setdefault(_guide_key(p.guide), p.guide)
-
-
-def run_shared(ev: Evaluator, planners: Sequence[GuidedPlanner], indices: np.ndarray | None = None, *,
-               batch_size: int = 32) -> dict[str, PlannerRun]:
-    """Run guided planners on tasks ``indices`` (default all), one guide prediction per group of planners.
-
-    Returns:
-        ``{name: PlannerRun}``; ``predict_s`` is the group's prediction time, ``search_s`` each planner's own.
-
-    Example:
-        >>> from upathfinder.io.suite import Suite
-        >>> from upathfinder.planners import get_planner
-        >>> s = Suite(np.zeros((2, 8, 8), bool), np.zeros((2, 2), np.int64), np.full((2, 2), 7),
-        ...           np.array(["a", "b"]), np.full(2, 7 * 2 ** 0.5))
-        >>> guide = get_planner("oracle")
-        >>> ps = [BoundedPlanner("b", bound=1.5, guide=guide), FocalPlanner("f", bound=1.5, guide=guide)]
-        >>> with Evaluator(s, workers=1, show_progress=False) as ev:
-        ...     sorted((k, r.expansions.tolist()) for k, r in run_shared(ev, ps).items())
-        [('b', [7, 7]), ('f', [7, 7])]
-    """
-    s = ev.suite
-    idx = np.arange(len(s), dtype=np.int64) if indices is None else np.asarray(indices, dtype=np.int64)
-    m = idx.size
-    groups: dict[int, list[GuidedPlanner]] = {}
-    for p in planners:
-        groups.setdefault(id(p.guide), []).append(p)
-    h, w = s.shape
-    block = max(1, min(_BLOCK_TASKS, _BLOCK_BYTES // (h * w * 8)))
-    block = batch_size * max(1, math.ceil(block / batch_size))
-    runs: dict[str, PlannerRun] = {}
-    for group in groups.values():
-        lead = group[0]
-        out = {p.name: {"cost": np.full(m, np.inf), "expansions": np.zeros(m, np.int64),
-                        "generated": np.zeros(m, np.int64), "found": np.zeros(m, bool)} for p in group}
-        search_s = dict.fromkeys(out, 0.0)
-        predict_s = 0.0
-        desc = lead.name if len(group) == 1 else f"{lead.name} +{len(group) - 1} sharing its guide"
-        bar = _progress(total=m * len(group), desc=desc, unit="task",
-                        disable=None if ev.show_progress else True)
-        try:
-            if m and id(lead.guide) not in ev._warm:  # model load, device init: untimed, as in Evaluator.run
-                one = idx[:1]
-                h1 = lead.heuristics(s.maps[one], s.goals[one], s.diagonal, batch_size)
-                for p in group:  # loads the kernels from numba's cache here (workers load their own)
-                    p.search_batch(s.maps[one], s.starts[one], s.goals[one], h1, s.diagonal)
-                ev._warm[id(lead.guide)] = lead.guide
-            for a in range(0, m, block):
-                sel = idx[a:a + block]
-                maps, starts, goals = s.maps[sel], s.starts[sel], s.goals[sel]
-                t0 = time.perf_counter()
-                heur = lead.heuristics(maps, goals, s.diagonal, batch_size)
-                predict_s += time.perf_counter() - t0
-                for p in group:
-                    t1 = time.perf_counter()
-                    r = p.search_batch(maps, starts, goals, heur, s.diagonal)
-                    search_s[p.name] += time.perf_counter() - t1
-                    o = out[p.name]
-                    o["cost"][a:a + sel.size], o["expansions"][a:a + sel.size] = r.cost, r.expansions
-                    o["generated"][a:a + sel.size], o["found"][a:a + sel.size] = r.generated, r.found
-                    bar.update(sel.size)
-        finally:
-            bar.close()
-        guide = lead.guide
-        device = getattr(guide, "device", "cpu") if lead.learned else "cpu"
-        weights = guide.weights if isinstance(guide, LearnedPlanner) else None
-        for p in group:
-            o = out[p.name]
-            runs[p.name] = PlannerRun(p.name, 1.0, bool(p.learned), o["cost"], o["expansions"], o["generated"],
-                                      o["found"], predict_s, search_s[p.name], int(batch_size), device, weights)
-    return runs
-
-
 def _names(bound: float, weights: str | None) -> tuple[str, str, str]:
-    tail = "" if weights in (None, "upath") else f":{weights}"
-    return _wname(bound), f"bounded:{bound:g}{tail}", f"focal:{bound:g}{tail}"
+    w = None if weights in (None, "upath") else weights
+    return tuple(str(PlannerSpec(kind, bound, w if kind != "wastar" else None))
+                 for kind in ("wastar", "bounded", "focal"))
 
 
 def equal_bound(ev: Evaluator, result: EvalResult, guide: Planner, *, bounds: Sequence[float] = BOUNDS,
@@ -167,7 +67,7 @@ def equal_bound(ev: Evaluator, result: EvalResult, guide: Planner, *, bounds: Se
     for b, (_, bn, fn) in zip(bounds, names, strict=True):
         guided += [BoundedPlanner(bn, bound=float(b), guide=guide), FocalPlanner(fn, bound=float(b), guide=guide)]
     t1 = time.perf_counter()
-    runs = run_shared(ev, guided, batch_size=batch_size)
+    runs = ev.run_many(guided, batch_size=batch_size)
     shared_s = time.perf_counter() - t1
     result.runs.update(runs)
     for trio in names:

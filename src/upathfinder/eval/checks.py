@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from upathfinder.errors import FormatError
-from upathfinder.eval.metrics import octile_start
 from upathfinder.io.suite import Suite
+from upathfinder.scoring import octile_start
 from upathfinder.tasks import OCTILE_MARGIN
 
 __all__ = ["COST_RTOL", "check_suite"]
@@ -35,7 +35,7 @@ def check_suite(suite: Suite, base_cost: np.ndarray, base_found: np.ndarray, kep
         suite: the evaluated suite (its ``cost`` is the stored optimal cost).
         base_cost: A* cost per task, under the suite's diagonal rule.
         base_found: whether A* found a path, per task.
-        kept: the tasks that enter the metrics (:func:`upathfinder.eval.metrics.keep_mask`).
+        kept: the tasks that enter the metrics (:func:`upathfinder.scoring.keep_mask`).
         where: the suite's file (or ``<memory>``), for the message.
 
     Raises:

@@ -8,18 +8,23 @@ How a planner is run (the same for all of them, so runtimes compare):
    for ``astar``/``wastar``. A block is a multiple of the batch size, so the batches are those of one call
    over the whole suite. One untimed call on one task first loads the model and the device (CUDA context,
    kernels).
-2. *Search phase* (``search_s``): ``astar_batch`` with the planner's weight on chunks of tasks, in ``workers``
-   processes. Maps and heuristics reach the workers through memory-mapped files (no pickling of big arrays),
-   so the phase costs what the core costs plus a per-chunk call. Results do not depend on ``workers``.
+2. *Search phase* (``search_s``): the planner's search spec (:meth:`~upathfinder.planners.Planner.search_spec`:
+   A* with its weight, bounded A*, focal search, or a subclass's own ``search_batch``) on chunks of tasks, in
+   ``workers`` processes. Maps and heuristics reach the workers through memory-mapped files (no pickling of big
+   arrays), so the phase costs what the core costs plus a per-chunk call. Results do not depend on ``workers``.
+   A subclass that overrides ``solve_batch`` runs that instead, heuristics included, all in ``search_s``.
 
-The phases alternate block by block and never overlap, so ``runtime_s = predict_s + search_s`` exactly.
+Planners that share a heuristic (one model behind ``upath`` and any ``bounded:B``/``focal:B``) are run as one
+group (:meth:`Evaluator.run_many`): each block's heuristics are computed once, timed as every member's
+``predict_s``, and each member searches them. The phases alternate block by block and never overlap, so
+``runtime_s = predict_s + search_s`` exactly.
 
 Baseline: ``astar`` always runs, on every task, because every ratio is against it. It appears in the output
 (table and JSON ``planners``) only when it was requested; its run is then shared, not repeated. Its costs are
 compared with the suite's stored costs before any other planner runs (:mod:`upathfinder.eval.checks`): a suite
 that disagrees, has an unreachable task, or keeps no task is refused. Every planner
 runs on every task of the suite (that is what ``runtime_s`` times); the metrics use the kept tasks only (see
-:mod:`upathfinder.eval.metrics`).
+:mod:`upathfinder.scoring`).
 """
 
 from __future__ import annotations
@@ -35,13 +40,14 @@ import numpy as np
 
 from upathfinder.errors import InputError
 from upathfinder.eval.checks import check_suite
-from upathfinder.eval.metrics import keep_mask
 from upathfinder.eval.pool import SearchPool, default_workers
 from upathfinder.eval.results import RUNTIME_KEYS, EvalResult, PlannerRun, _device_label, machine_info
 from upathfinder.io.atomic import atomic_write_text
-from upathfinder.io.suite import Suite, load_suite
-from upathfinder.planners import AStarPlanner, GuidedPlanner, LearnedPlanner, Planner, get_planner
+from upathfinder.io.suite import Suite
+from upathfinder.planners import AStarPlanner, GuidedPlanner, LearnedPlanner, Planner, get_planner, share_guides
 from upathfinder.progress import progress as _progress
+from upathfinder.scoring import keep_mask
+from upathfinder.suites import resolve_suite
 
 __all__ = ["PlannerRun", "EvalResult", "Evaluator", "evaluate", "run_planners", "prepare_planners",
            "resolve_suite", "default_workers", "machine_info", "atomic_write_text", "RUNTIME_KEYS"]
@@ -49,39 +55,6 @@ __all__ = ["PlannerRun", "EvalResult", "Evaluator", "evaluate", "run_planners", 
 _BLOCK_BYTES = 64 << 20  # heuristic maps per block: bounds memory (20k tasks of 128x128 would be 2.6 GB)
 _BLOCK_TASKS = 512  # ... and keeps the progress bar moving while a slow network predicts
 _DEVICE_RE = re.compile(r"^(cpu|auto|cuda(:\d+)?|mps)$")
-
-
-
-def resolve_suite(suite: Suite | str | os.PathLike, per_topology: int | None = None) -> tuple[Suite, str]:
-    """A suite and the path it came from, from a :class:`Suite`, a named suite or a file.
-
-    Args:
-        suite: a Suite, ``"upf64"``/``"upf128"`` (built and cached on first use), or a ``.npz`` path.
-        per_topology: keep only the first N tasks of each topology.
-
-    Raises:
-        FormatError: the file is missing or not a valid suite.
-
-    Example:
-        >>> s = Suite(np.zeros((2, 4, 4), bool), np.zeros((2, 2), np.int64), np.full((2, 2), 3),
-        ...           np.array(["a", "b"]), np.full(2, 3 * 2 ** 0.5))
-        >>> resolve_suite(s, per_topology=1)[1]
-        '<memory>'
-    """
-    if isinstance(suite, Suite):
-        s, where = suite, suite.source or "<memory>"
-    else:
-        from upathfinder.suites import NAMED_SUITES, ensure_named_suite
-
-        text = os.fspath(suite)
-        if text in NAMED_SUITES and not os.path.exists(text):
-            where = str(ensure_named_suite(text))
-        else:
-            where = text
-        s = load_suite(where)
-    if per_topology is not None:
-        s = s.select(per_topology=int(per_topology))
-    return s, where
 
 
 
@@ -133,7 +106,7 @@ class Evaluator:
         self.suite = suite
         self.workers = default_workers() if workers is None else _check_int(workers, "workers")
         self.show_progress = show_progress
-        self._warm: dict[int, Planner] = {}
+        self._warm: dict[object, Planner] = {}
         self._pool = SearchPool(suite, self.workers)
 
     def close(self, abort: bool = False) -> None:
@@ -149,53 +122,97 @@ class Evaluator:
     def run(self, planner: Planner, indices: np.ndarray | None = None, *, batch_size: int = 32,
             desc: str | None = None) -> PlannerRun:
         """Run one planner on tasks ``indices`` (default all), timing the heuristic and search phases."""
-        if isinstance(planner, GuidedPlanner):  # bounded/focal: their own search kernel, in this process
-            from upathfinder.eval.bounds import run_shared
+        return self.run_many([planner], indices, batch_size=batch_size, desc=desc)[planner.name]
 
-            return run_shared(self, [planner], indices, batch_size=batch_size)[planner.name]
+    def run_many(self, planners: Sequence[Planner], indices: np.ndarray | None = None, *, batch_size: int = 32,
+                 desc: str | None = None) -> dict[str, PlannerRun]:
+        """Run planners on tasks ``indices`` (default all): one heuristic phase per group of planners that share
+        a heuristic (:meth:`~upathfinder.planners.Planner.heuristic_key`: a network's prediction serves ``upath``
+        and every ``bounded``/``focal`` bound guided by that model), then each planner's own search
+        (:meth:`~upathfinder.planners.Planner.search_spec`) in the worker pool.
+
+        Returns:
+            ``{name: PlannerRun}`` in the order given; ``predict_s`` is the group's heuristic phase (what each
+            planner would cost alone), ``search_s`` each planner's own.
+
+        Example:
+            >>> from upathfinder.examples import wall_suite
+            >>> ps = [get_planner("oracle"), get_planner("wastar:2")]
+            >>> with Evaluator(wall_suite(), workers=1, show_progress=False) as ev:
+            ...     sorted(ev.run_many(ps))
+            ['oracle', 'wastar:2']
+        """
+        groups: dict[object, list[Planner]] = {}
+        for p in planners:
+            key = p.heuristic_key()
+            # no heuristic phase (octile, or a planner's own solve_batch): nothing to share, one run each
+            groups.setdefault(("alone", id(p)) if key in (None, ("octile",)) else key, []).append(p)
+        runs: dict[str, PlannerRun] = {}
+        for key, group in groups.items():
+            runs.update(self._run_group(key, group, indices, batch_size, desc))
+        return {p.name: runs[p.name] for p in planners}
+
+    def _run_group(self, key: object, group: list[Planner], indices: np.ndarray | None, batch_size: int,
+                   desc: str | None) -> dict[str, PlannerRun]:
         s = self.suite
         idx = np.arange(len(s), dtype=np.int64) if indices is None else np.asarray(indices, dtype=np.int64)
         m = idx.size
-        out = {"cost": np.full(m, np.inf), "expansions": np.zeros(m, np.int64),
-               "generated": np.zeros(m, np.int64), "found": np.zeros(m, bool)}
-        needs_h = type(planner).heuristics is not Planner.heuristics
-        device = getattr(planner, "device", "cpu") if planner.learned else "cpu"
-        bar = _progress(total=m, desc=desc or planner.name, unit="task",
-                        disable=None if self.show_progress else True)
-        predict_s = search_s = 0.0
+        lead = group[0]
+        specs = [p.search_spec() for p in group]
+        out = {p.name: {"cost": np.full(m, np.inf), "expansions": np.zeros(m, np.int64),
+                        "generated": np.zeros(m, np.int64), "found": np.zeros(m, bool)} for p in group}
+        search_s = dict.fromkeys(out, 0.0)
+        needs_h = lead.heuristic_key() not in (None, ("octile",))
+        if desc is None:
+            desc = lead.name if len(group) == 1 else f"{lead.name} +{len(group) - 1} sharing its heuristic"
+        bar = _progress(total=m * len(group), desc=desc, unit="task", disable=None if self.show_progress else True)
+        predict_s = 0.0
         try:
             if m == 0:
                 pass
             elif not needs_h:
-                t0 = time.perf_counter()
-                self._pool.search(idx, None, planner.weight, out, np.arange(m), bar.update)
-                search_s = time.perf_counter() - t0
+                for p, spec in zip(group, specs, strict=True):
+                    t0 = time.perf_counter()
+                    self._pool.search(idx, None, spec, out[p.name], np.arange(m), bar.update)
+                    search_s[p.name] += time.perf_counter() - t0
             else:
-                if id(planner) not in self._warm:  # once per planner: model load, device init (untimed)
+                if key not in self._warm:  # once per heuristic: model load, device init (untimed)
                     first = idx[:1]
-                    planner.heuristics(s.maps[first], s.goals[first], s.diagonal, batch_size)
-                    self._warm[id(planner)] = planner  # holding it keeps the id from being reused
+                    lead.heuristics(s.maps[first], s.goals[first], s.diagonal, batch_size)
+                    self._warm[key] = lead  # holding it keeps an id in the key from being reused
                 h, w = s.shape
                 block = max(1, min(_BLOCK_TASKS, _BLOCK_BYTES // (h * w * 8)))
                 block = batch_size * max(1, math.ceil(block / batch_size))
                 for a in range(0, m, block):
                     sel = idx[a:a + block]
                     t0 = time.perf_counter()
-                    heur = planner.heuristics(s.maps[sel], s.goals[sel], s.diagonal, batch_size)
-                    t1 = time.perf_counter()
+                    heur = lead.heuristics(s.maps[sel], s.goals[sel], s.diagonal, batch_size)
+                    predict_s += time.perf_counter() - t0
                     if heur is not None and np.shape(heur) != (sel.size, h, w):
-                        raise InputError(f"planner {planner.name!r}: heuristics have shape {np.shape(heur)}, "
+                        raise InputError(f"planner {lead.name!r}: heuristics have shape {np.shape(heur)}, "
                                          f"expected {(sel.size, h, w)}")
-                    predict_s += t1 - t0
-                    self._pool.search(sel, heur, planner.weight, out, np.arange(a, a + sel.size), bar.update)
-                    search_s += time.perf_counter() - t1
+                    for p, spec in zip(group, specs, strict=True):
+                        t1 = time.perf_counter()
+                        self._pool.search(sel, heur, spec, out[p.name], np.arange(a, a + sel.size), bar.update)
+                        search_s[p.name] += time.perf_counter() - t1
                     del heur
         finally:
             bar.close()
-        weights = planner.weights if isinstance(planner, LearnedPlanner) else None
-        return PlannerRun(planner.name, float(planner.weight), bool(planner.learned), out["cost"],
-                          out["expansions"], out["generated"], out["found"], predict_s, search_s,
-                          int(batch_size), device, weights)
+        runs = {}
+        for p in group:
+            o = out[p.name]
+            weights = p.weights_used()
+            runs[p.name] = PlannerRun(p.name, float(p.weight), bool(p.learned), o["cost"], o["expansions"],
+                                      o["generated"], o["found"], predict_s, search_s[p.name], int(batch_size),
+                                      _device(p), weights[0] if weights else None)
+        return runs
+
+
+def _device(p: Planner) -> str:
+    """The network device of a learned planner (its guide's for bounded/focal), ``cpu`` otherwise."""
+    if not p.learned:
+        return "cpu"
+    return getattr(p, "device", None) or getattr(getattr(p, "guide", None), "device", "cpu")
 
 
 def prepare_planners(planners: Sequence[str | Planner] | str | Planner, *, device: str = "cpu",
@@ -212,8 +229,6 @@ def prepare_planners(planners: Sequence[str | Planner] | str | Planner, *, devic
     """
     if not isinstance(device, str) or not _DEVICE_RE.match(device):
         raise InputError(f"device must be cpu, cuda or cuda:N, got {device!r}")
-    from upathfinder.eval.bounds import share_guides
-
     out = _parse_planners(planners, device, fast, backend)
     share_guides(out)
     learned = [p for p in out if isinstance(p, LearnedPlanner)]
@@ -221,7 +236,7 @@ def prepare_planners(planners: Sequence[str | Planner] | str | Planner, *, devic
                      if isinstance(p, GuidedPlanner) and isinstance(p.guide, LearnedPlanner)}.values())
     if learned:
         from upathfinder.nn.backends import resolve_backend
-        from upathfinder.nn.infer import resolve_device
+        from upathfinder.nn.device import resolve_device
 
         resolve_backend(backend, resolve_device(device))
         for p in learned:
@@ -291,15 +306,12 @@ def run_planners(ev: Evaluator, planners: Sequence[Planner], *, batch_size: int 
     base_run = ev.run(baseline or AStarPlanner("astar"), batch_size=batch_size)
     kept = keep_mask(s.starts, s.goals, base_run.cost, base_run.found)
     check_suite(s, base_run.cost, base_run.found, kept, where)  # before the other planners: fail fast
+    others = [p for p in planners if p is not baseline]
+    done = ev.run_many(others, batch_size=batch_size)  # one prediction per model, for all its planners
+    # the order of the runs: the baseline, the guided planners, the rest (as given)
     runs: dict[str, PlannerRun] = {"astar": base_run}
-    guided = [p for p in planners if isinstance(p, GuidedPlanner)]
-    if guided:  # one guide prediction for every bounded/focal planner that shares it
-        from upathfinder.eval.bounds import run_shared
-
-        runs.update(run_shared(ev, guided, batch_size=batch_size))
-    for p in planners:
-        if p is not baseline and p.name not in runs:
-            runs[p.name] = ev.run(p, batch_size=batch_size)
+    runs.update({p.name: done[p.name] for p in others if isinstance(p, GuidedPlanner)})
+    runs.update({p.name: done[p.name] for p in others})
     label = _device_label(device) if any(p.learned for p in planners) else "cpu (no network)"
     learned = [p for p in planners if isinstance(p, LearnedPlanner)]
     if learned:

@@ -1,20 +1,18 @@
-"""Report vocabulary: planner labels, the WA* weights of the frontier, crossovers and the frontier gap."""
+"""Report vocabulary: planner labels, Table 1's WA* weights, the shipped models, crossovers, verdict words."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
+from upathfinder.errors import InputError
+from upathfinder.planners import PlannerSpec
 
-__all__ = ["planner_label", "crossover", "frontier_gap", "verdict", "verdict_text", "DEFAULT_BATCH_SIZES",
-           "FRONTIER_WEIGHTS",
-           "TABLE_WEIGHTS", "EXPECTED_UPATH", "ABLATION"]
+__all__ = ["planner_label", "crossover", "verdict_text", "DEFAULT_BATCH_SIZES", "TABLE_WEIGHTS", "EXPECTED_UPATH",
+           "ABLATION"]
 
 
 DEFAULT_BATCH_SIZES = (1, 5, 10, 50, 100, 500)
-#: WA* weights of the frontier curve; TABLE_WEIGHTS are also rows of Table 1.
-FRONTIER_WEIGHTS = (1.1, 1.2, 1.3, 1.5, 2.0, 5.0, 10.0)
+#: WA* weights that are also rows of Table 1 (the frontier's are :data:`upathfinder.scoring.FRONTIER_WEIGHTS`).
 TABLE_WEIGHTS = (2.0, 5.0, 10.0)
 #: The UPath models this package ships, the default first (reported as missing when absent).
 EXPECTED_UPATH = ("upath-beta-figures-64-noskip-nomask", "upath-beta-figures-64-asym", "upath-beta-figures-64",
@@ -29,30 +27,31 @@ _MOD_LABELS = {"noskip": "no skips", "nomask": "no mask", "gate": "skip gate", "
 
 
 def _wname(w: float) -> str:
-    return f"wastar:{w:g}"
+    return str(PlannerSpec("wastar", float(w)))
 
 
 def planner_label(name: str) -> str:
-    """Display name of a planner key.
+    """Display name of a planner key (parsed as a :class:`~upathfinder.planners.PlannerSpec`; a name that is
+    not a planner name, e.g. a custom planner's, is shown as it is).
 
     Example:
         >>> [planner_label(n) for n in ["astar", "wastar:2", "upath:upath-beta-figures-64", "transpath"]]
         ['A*', 'WA* (w=2)', 'UPath (Beta+Fig)', 'TransPath']
     """
-    kind, _, arg = name.partition(":")
-    kind = kind.lower()
-    if kind == "astar" and not arg:
+    try:
+        spec = PlannerSpec.parse(name)
+    except InputError:
+        return name
+    if spec.kind == "astar":
         return "A*"
-    if kind == "wastar":
-        try:
-            return f"WA* (w={float(arg):g})"
-        except ValueError:
-            return name
-    if kind == "transpath" and not arg:
+    if spec.kind == "wastar":
+        return f"WA* (w={spec.number:g})"
+    if spec.kind == "transpath":
         return "TransPath"
-    if kind == "oracle" and not arg:
+    if spec.kind == "oracle":
         return "Oracle (h*)"
-    if kind == "upath":
+    if spec.kind == "upath":
+        arg = spec.weights
         if not arg or arg == "upath":
             return "UPath"
         stem = Path(arg).name.removesuffix(".safetensors")
@@ -102,56 +101,6 @@ def _fmt_cross(kind: str, lam: float | None) -> str:
     if lam is None:
         return kind
     return f"λ < {lam:.2f}" if kind == "below" else f"λ > {lam:.2f}"
-
-
-def frontier_gap(curve: Sequence[tuple[float, float]], x: float) -> float | None:
-    """The y of the piecewise-linear WA* curve at expansions ratio ``x`` (None outside its range).
-
-    Args:
-        curve: ``(expansions ratio, y)`` points of A* and the WA* weights.
-        x: a planner's expansions ratio.
-
-    Example:
-        >>> frontier_gap([(1.0, 1.0), (0.5, 0.4)], 0.75)
-        0.7
-    """
-    pts = sorted(curve)
-    xs = np.array([p[0] for p in pts])
-    ys = np.array([p[1] for p in pts])
-    if x < xs[0] - 1e-12 or x > xs[-1] + 1e-12:
-        return None
-    return float(np.interp(x, xs, ys))
-
-
-def verdict(point: dict, frontier: list[tuple[float, dict]]) -> dict:
-    """Where a planner's (expansions, optimal found, cost) point lies against the WA* curve.
-
-    The one rule of the report's frontier table, the training probe and ``scripts/milestone.py``.
-
-    Args:
-        point: a planner's aggregate (``exp_ratio_mean``, ``optimal_found``, ``cost_ratio_mean``).
-        frontier: ``(weight, aggregate)`` of A* and the WA* weights.
-
-    Returns:
-        ``{"wastar_optimal_found", "wastar_cost_ratio", "above_optimal", "above_cost", "above"}``; the curve
-        values are None (and ``above`` False) when the expansions ratio is outside the curve's range.
-
-    Example:
-        >>> curve = [(1.0, {"exp_ratio_mean": 1.0, "optimal_found": 1.0, "cost_ratio_mean": 1.0}),
-        ...          (2.0, {"exp_ratio_mean": 0.5, "optimal_found": 0.2, "cost_ratio_mean": 1.1})]
-        >>> verdict({"exp_ratio_mean": 0.75, "optimal_found": 0.9, "cost_ratio_mean": 1.01}, curve)["above"]
-        True
-    """
-    x = point["exp_ratio_mean"]
-    y_opt = frontier_gap([(a["exp_ratio_mean"], a["optimal_found"]) for _, a in frontier], x)
-    y_cost = frontier_gap([(a["exp_ratio_mean"], a["cost_ratio_mean"]) for _, a in frontier], x)
-    if y_opt is None or y_cost is None:
-        return {"wastar_optimal_found": None, "wastar_cost_ratio": None, "above_optimal": False,
-                "above_cost": False, "above": False}
-    ao = point["optimal_found"] > y_opt
-    ac = point["cost_ratio_mean"] < y_cost
-    return {"wastar_optimal_found": y_opt, "wastar_cost_ratio": y_cost, "above_optimal": bool(ao),
-            "above_cost": bool(ac), "above": bool(ao and ac)}
 
 
 def verdict_text(v: dict) -> str:

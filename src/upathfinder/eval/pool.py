@@ -1,4 +1,4 @@
-"""The search phase of an evaluation: a process pool that runs the core A* on memory-mapped tasks.
+"""The search phase of an evaluation: a process pool that runs each planner's search spec on memory-mapped tasks.
 
 Maps and heuristics reach the workers through memory-mapped files in a scratch directory (``/dev/shm`` when it
 has room), so no big array is pickled; results do not depend on the number of workers.
@@ -10,6 +10,7 @@ import contextlib
 import math
 import multiprocessing as mp
 import os
+import pickle
 import shutil
 import threading
 from collections.abc import Callable
@@ -19,7 +20,9 @@ from concurrent.futures.process import BrokenProcessPool
 import numpy as np
 
 from upathfinder.core.astar import astar_batch
+from upathfinder.core.focal import FOCAL_KEYS, bounded_batch, focal_batch
 from upathfinder.io.suite import Suite
+from upathfinder.planners import SearchSpec
 from upathfinder.procs import scratch_dir, stop_pool, worker_died, worker_init
 
 __all__ = ["default_workers", "SearchPool"]
@@ -61,8 +64,8 @@ def _rows(idx: np.ndarray) -> slice | np.ndarray:
 
 
 def _search_job(maps_path: str, cells_path: str, idx: np.ndarray, h_path: str | None, h_lo: int, h_hi: int,
-                weight: float, diagonal: str):
-    """Worker side: one ``astar_batch`` call on tasks ``idx`` (heuristic rows ``h_lo:h_hi`` of ``h_path``)."""
+                spec: SearchSpec, diagonal: str):
+    """Worker side: one search call of ``spec`` on tasks ``idx`` (heuristic rows ``h_lo:h_hi`` of ``h_path``)."""
     live = {maps_path, cells_path, h_path}
     for stale in [p for p in _WORKER_MAPS if p not in live]:
         del _WORKER_MAPS[stale]  # files of a finished run: drop the mapping so the main process can delete it
@@ -70,14 +73,28 @@ def _search_job(maps_path: str, cells_path: str, idx: np.ndarray, h_path: str | 
     maps = _open_mapped(maps_path)[sel]
     cells = _open_mapped(cells_path)[sel]
     heur = None if h_path is None else _open_mapped(h_path)[h_lo:h_hi]
-    r = astar_batch(maps, cells[:, 0], cells[:, 1], heuristics=heur, weight=weight, diagonal=diagonal)
+    r = spec.run(maps, cells[:, 0], cells[:, 1], heur, diagonal)
     return r.cost, r.expansions, r.generated, r.found
 
 
 def _warm() -> int:
-    # Load the compiled kernels from numba's disk cache before any timing starts.
-    astar_batch(np.zeros((1, 2, 2), bool), np.zeros((1, 2), np.int64), np.ones((1, 2), np.int64))
+    # Load the compiled kernels (A*, bounded A*, both focal keys) from numba's disk cache before any timing.
+    g, s, t, h = np.zeros((1, 2, 2), bool), np.zeros((1, 2), np.int64), np.ones((1, 2), np.int64), np.zeros((1, 2, 2))
+    astar_batch(g, s, t)
+    bounded_batch(g, s, t, h, bound=1.5)
+    for key in FOCAL_KEYS:
+        focal_batch(g, s, t, h, bound=1.5, key=key)
     return os.getpid()
+
+
+def _picklable(spec: SearchSpec) -> bool:
+    if spec.planner is None:
+        return True
+    try:
+        pickle.dumps(spec)
+    except Exception:  # noqa: BLE001 - any reason (a lambda, a lock, an open file) means: run it here
+        return False
+    return True
 
 
 def _scratch_dir(nbytes: int) -> str:
@@ -94,7 +111,8 @@ def _scratch_dir(nbytes: int) -> str:
 
 
 class SearchPool:
-    """Chunks of ``astar_batch`` calls, in this process (1 worker) or in spawned worker processes."""
+    """Chunks of search calls (a planner's :class:`~upathfinder.planners.SearchSpec`), in this process (1 worker)
+    or in spawned worker processes."""
 
     def __init__(self, suite: Suite, workers: int):
         self.suite = suite
@@ -103,6 +121,7 @@ class SearchPool:
         self._pool = None
         self._dir = None
         self._hbuf = None
+        self._hsrc = None  # the block last copied into the shared file (planners sharing it search it as is)
         self._hcount = 0
         if self.workers == 1:
             _warm()  # the first kernel call loads it from numba's cache: not part of any planner's time
@@ -135,7 +154,7 @@ class SearchPool:
         if self._pool is not None:
             stop_pool(self._pool, abort=abort)
             self._pool = None
-        self._hbuf = None
+        self._hbuf = self._hsrc = None
         if self._dir is not None:
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None
@@ -149,6 +168,8 @@ class SearchPool:
     def _heuristic_file(self, h: np.ndarray) -> tuple[str, int]:
         """Copy a block of heuristic maps into the shared file (grown, under a new name, when too small)."""
         m = h.shape[0]
+        if self._hsrc is h:
+            return self._hbuf[0], m
         if self._hbuf is None or self._hbuf[1].shape[0] < m:
             self._hcount += 1
             path = os.path.join(self._dir, f"heur{self._hcount}.npy")
@@ -158,11 +179,13 @@ class SearchPool:
                     os.unlink(self._hbuf[0])  # workers drop their mapping of it on their next job
             self._hbuf = (path, buf)
         self._hbuf[1][:m] = h
+        self._hsrc = h
         return self._hbuf[0], m
 
-    def search(self, idx: np.ndarray, heuristics: np.ndarray | None, weight: float,
+    def search(self, idx: np.ndarray, heuristics: np.ndarray | None, spec: SearchSpec,
                out: dict[str, np.ndarray], pos: np.ndarray, on_chunk: Callable[[int], None]) -> None:
-        """Solve tasks ``idx`` (heuristic row i for task idx[i]); write results at rows ``pos`` of ``out``."""
+        """Solve tasks ``idx`` with ``spec`` (heuristic row i for task idx[i]); write results at rows ``pos`` of
+        ``out``. A spec that does not pickle (a planner holding a lambda) runs in this process."""
         m = idx.size
         chunk = max(64, min(1024, math.ceil(m / (4 * self.workers))))
         spans = [(a, min(a + chunk, m)) for a in range(0, m, chunk)]
@@ -173,20 +196,19 @@ class SearchPool:
                 out[key][rows] = arr
             on_chunk(span[1] - span[0])
 
-        if self._pool is None:
+        if self._pool is None or not _picklable(spec):
             s = self.suite
             for a, b in spans:
                 sel = _rows(idx[a:b])
                 h = None if heuristics is None else heuristics[a:b]
-                r = astar_batch(s.maps[sel], s.starts[sel], s.goals[sel], heuristics=h, weight=weight,
-                                diagonal=self.diagonal)
+                r = spec.run(s.maps[sel], s.starts[sel], s.goals[sel], h, self.diagonal)
                 store((a, b), (r.cost, r.expansions, r.generated, r.found))
             return
         h_path = None
         if heuristics is not None:
             h_path, _ = self._heuristic_file(heuristics)
         futures = {self._pool.submit(_search_job, self.maps_path, self.cells_path, idx[a:b], h_path, a, b,
-                                     weight, self.diagonal): (a, b) for a, b in spans}
+                                     spec, self.diagonal): (a, b) for a, b in spans}
         try:
             pending = set(futures)
             while pending:

@@ -15,24 +15,23 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from upathfinder.errors import InputError, UPathError
-from upathfinder.eval.bounds import equal_bound, share_guides
+from upathfinder.eval.bounds import equal_bound
 from upathfinder.eval.evaluate import Evaluator, resolve_suite, run_planners
 from upathfinder.eval.labels import (
     ABLATION,
     DEFAULT_BATCH_SIZES,
     EXPECTED_UPATH,
-    FRONTIER_WEIGHTS,
     TABLE_WEIGHTS,
     _wname,
     crossover,
-    frontier_gap,
     planner_label,
 )
 from upathfinder.eval.results import _text_table
 from upathfinder.eval.sections import _T1_HEAD, _check_batch_sizes, _Doc, _fig1, _prepare, _table1_rows
 from upathfinder.eval.timing import _shipped_upath, _timing
 from upathfinder.io.atomic import atomic_write_text
-from upathfinder.planners import LearnedPlanner
+from upathfinder.planners import LearnedPlanner, share_guides
+from upathfinder.scoring import FRONTIER_WEIGHTS, frontier_gap
 
 __all__ = ["run_report", "planner_label", "crossover", "frontier_gap", "DEFAULT_BATCH_SIZES",
            "FRONTIER_WEIGHTS", "TABLE_WEIGHTS", "EXPECTED_UPATH", "ABLATION"]

@@ -5,29 +5,51 @@ from __future__ import annotations
 import json
 import os
 import platform
+import subprocess
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from upathfinder.eval.metrics import aggregate, task_ratios
 from upathfinder.eval.pool import default_workers
 from upathfinder.io.atomic import atomic_write_text
 from upathfinder.io.suite import Suite
+from upathfinder.scoring import aggregate, task_ratios
 
-__all__ = ["PlannerRun", "EvalResult", "RUNTIME_KEYS", "machine_info"]
+__all__ = ["PlannerRun", "EvalResult", "RUNTIME_KEYS", "machine_info", "code_commit"]
 
 #: Keys of the ``all`` aggregate that only the whole-suite summary has.
 RUNTIME_KEYS = ("runtime_s", "predict_s", "search_s")
+
+
+def code_commit() -> str | None:
+    """The git commit of the source this package runs from (``+dirty`` with uncommitted changes), or None when
+    it is not a git checkout (an installed wheel).
+
+    Example:
+        >>> c = code_commit(); c is None or len(c.removesuffix("+dirty")) >= 7
+        True
+    """
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        head = subprocess.run(["git", "-C", here, "rev-parse", "--short=12", "HEAD"], capture_output=True,
+                              text=True, timeout=10)
+        if head.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "-C", here, "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
 def machine_info() -> dict:
     """Where the numbers were measured: platform, CPU, core counts, library versions (torch not imported).
 
     Example:
-        >>> sorted(machine_info())[:3]
-        ['cpu', 'cpu_count', 'gpu']
+        >>> {"cpu", "cpu_count", "gpu", "upathfinder", "commit"} <= set(machine_info())
+        True
     """
     from importlib.metadata import PackageNotFoundError, version
 
@@ -48,7 +70,8 @@ def machine_info() -> dict:
         pass
     info = {"platform": platform.platform(), "python": platform.python_version(), "cpu": cpu,
             "cpu_count": os.cpu_count(), "usable_cores": default_workers(), "numpy": np.__version__,
-            "numba": ver("numba"), "torch": ver("torch"), "gpu": None}
+            "numba": ver("numba"), "torch": ver("torch"), "gpu": None, "upathfinder": ver("upathfinder"),
+            "commit": code_commit()}
     torch = sys.modules.get("torch")  # only ask about GPUs when torch is already loaded (it costs seconds)
     if torch is not None and torch.cuda.is_available():
         info["gpu"] = torch.cuda.get_device_name(0)

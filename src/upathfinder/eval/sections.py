@@ -13,17 +13,16 @@ from upathfinder.eval import figures
 from upathfinder.eval.evaluate import prepare_planners
 from upathfinder.eval.labels import (
     ABLATION,
-    FRONTIER_WEIGHTS,
     _fmt_cross,
     _wname,
     crossover,
     planner_label,
-    verdict,
     verdict_text,
 )
 from upathfinder.eval.results import EvalResult, _md_table, _pct, _pm, machine_info
 from upathfinder.eval.timing import _meta, _recipe_text, _runtime_text, _stem, _trained_size
 from upathfinder.planners import AStarPlanner, LearnedPlanner, Planner
+from upathfinder.scoring import FRONTIER_WEIGHTS, verdict
 
 __all__: list[str] = []
 
@@ -136,10 +135,11 @@ class _Doc:
                  f"Written {r.date} by `upathfinder report`. Every number below comes from this run; the same "
                  "numbers are in [eval.json](eval.json) (ratios there are fractions, 1.0 = A*).", "",
                  "## Setup", "",
-                 f"- **Suite**: `{r.suite_path}`; {len(s)} tasks, {kept} kept by the 1.05 h_oct rule "
+                 f"- **Suite**: `{Path(r.suite_path).name}`; {len(s)} tasks, {kept} kept by the 1.05 h_oct rule "
                  f"({len(s) - kept} dropped); {s.shape[0]}x{s.shape[1]}, diagonal `{s.diagonal}`, "
                  f"seed {s.seed}, generator version {s.generator_version}.",
                  f"- **Topologies** (tasks): {topo}.",
+                 f"- **Code**: upathfinder {m['upathfinder']}, commit {m['commit'] or 'unknown (not a git checkout)'}.",
                  f"- **Machine**: {m['platform']}; CPU {m['cpu']}, {m['cpu_count']} cores "
                  f"({m['usable_cores']} usable); Python {m['python']}, torch {m['torch']}, "
                  f"numba {m['numba']}, numpy {m['numpy']}; GPU {m['gpu'] or 'none'}.",

@@ -193,7 +193,7 @@ def _bf16_view(model):
 
 
 def _torch_runner(model, device: torch.device, bf16: bool) -> Runner:
-    from upathfinder.nn.infer import autocast_context
+    from upathfinder.nn.device import autocast_context
 
     model.eval()
     model.to(device, memory_format=torch.channels_last)
@@ -284,7 +284,7 @@ def get_runner(model, backend: str = "auto", device: str | torch.device = "cpu")
         >>> get_runner(net, "torch")(np.zeros((1, 2, 16, 16), np.float32)).shape
         (1, 16, 16)
     """
-    from upathfinder.nn.infer import resolve_device
+    from upathfinder.nn.device import resolve_device
 
     dev = resolve_device(device)
     name = resolve_backend(backend, dev)

@@ -9,6 +9,8 @@ import numpy as np
 import torch
 
 from upathfinder.nn.checkpoint import _rng_state, _set_rng_state
+from upathfinder.nn.data import batch_loader
+from upathfinder.nn.dist import log
 
 __all__: list[str] = []
 
@@ -18,9 +20,7 @@ def fit_to_budget(cfg, dd, step_fn, ds, batches, workers, pin, validator, model,
     rng = _rng_state(device)
     warm, timed = 2, []
     limit_s = min(60.0, 0.03 * cfg.time_budget_s)
-    from upathfinder.nn.train import _loader, _log
-
-    loader = _loader(ds, batches[: warm + 50], workers, pin)
+    loader = batch_loader(ds, batches[: warm + 50], workers, pin)
     t_prev = time.perf_counter()
     for k, (x, y, m) in enumerate(loader):
         step_fn(x, y, m, update=False)
@@ -52,6 +52,6 @@ def fit_to_budget(cfg, dd, step_fn, ds, batches, workers, pin, validator, model,
     info = {"step_s": step_s, "val_s": val_s, "timed_steps": len(timed), "setup_s": used,
             "fit_steps": fit, "planned_steps": planned}
     if dd.main:
-        _log(f"measured {step_s:.3f} s/step (median of {len(timed)}), validation {val_s:.1f} s: "
+        log(f"measured {step_s:.3f} s/step (median of {len(timed)}), validation {val_s:.1f} s: "
              f"{fit} steps fit the {cfg.time_budget_s:.0f} s budget; schedule = {total} steps")
     return total, info

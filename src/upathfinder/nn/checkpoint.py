@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import copy
 import json
+import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
@@ -11,7 +13,7 @@ import torch
 from upathfinder.errors import InputError
 from upathfinder.io.atomic import atomic_open
 
-__all__ = ["CHECKPOINT", "REQUIRED_KEYS", "load_checkpoint", "Ema"]
+__all__ = ["CHECKPOINT", "REQUIRED_KEYS", "Checkpoint", "load_checkpoint", "Ema"]
 
 
 CHECKPOINT = "checkpoint.pt"
@@ -79,6 +81,71 @@ def load_checkpoint(path: Path) -> dict:
     if missing:
         raise InputError(f"{path}: not a training checkpoint (missing {', '.join(missing[:4])})")
     return ckpt
+
+
+@dataclass
+class Checkpoint:
+    """What ``checkpoint.pt`` holds (a plain dict of these keys on disk, loaded with ``weights_only=True``).
+
+    Attributes:
+        model, optimizer, scheduler: state dicts.
+        rng: the torch RNG states of every rank (rank order).
+        step: optimizer steps done; total_steps: the schedule's length (kept on resume).
+        best_val: best validation loss; best_plan: best probe score (-inf when none).
+        samples_seen, elapsed_s: training items and wall time so far (summed over resumes).
+        world: the DDP world size it was written with.
+        config_json, fit_json: the run's TrainConfig and the budget fit, as JSON.
+        ema: the weight average's state, or None.
+
+    Example:
+        >>> import tempfile
+        >>> c = Checkpoint({}, {}, {}, [{}], 3, 10, 0.5, 24, 1.5, 1, "{}")
+        >>> p = Path(tempfile.mkdtemp()) / CHECKPOINT; c.write(p)
+        >>> Checkpoint.read(p).step, Checkpoint.read(p).best_plan
+        (3, -inf)
+    """
+
+    model: dict
+    optimizer: dict
+    scheduler: dict
+    rng: list
+    step: int
+    total_steps: int
+    best_val: float
+    samples_seen: int
+    elapsed_s: float
+    world: int
+    config_json: str
+    fit_json: str = "{}"
+    best_plan: float = -math.inf
+    ema: dict | None = None
+
+    def to_dict(self) -> dict:
+        """The dict written to disk (the ``ema`` key only when there is an average)."""
+        d = {"model": self.model, "optimizer": self.optimizer, "scheduler": self.scheduler, "rng": self.rng,
+             "step": self.step, "total_steps": self.total_steps, "best_val": self.best_val,
+             "samples_seen": self.samples_seen, "elapsed_s": self.elapsed_s, "world": self.world,
+             "config_json": self.config_json, "fit_json": self.fit_json, "best_plan": self.best_plan}
+        if self.ema is not None:
+            d["ema"] = self.ema
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Checkpoint:
+        """From a loaded dict (:func:`load_checkpoint`); checkpoints written before ``fit_json``, ``best_plan``
+        or ``ema`` existed get their defaults."""
+        return cls(d["model"], d["optimizer"], d["scheduler"], d["rng"], int(d["step"]), int(d["total_steps"]),
+                   float(d["best_val"]), int(d["samples_seen"]), float(d["elapsed_s"]), int(d["world"]),
+                   d["config_json"], d.get("fit_json", "{}"), float(d.get("best_plan", -math.inf)), d.get("ema"))
+
+    @classmethod
+    def read(cls, path: Path) -> Checkpoint:
+        """Load and check a checkpoint file (see :func:`load_checkpoint`)."""
+        return cls.from_dict(load_checkpoint(path))
+
+    def write(self, path: Path) -> None:
+        """Write it atomically (a killed run leaves the previous checkpoint)."""
+        _atomic_torch_save(self.to_dict(), path)
 
 
 class Ema:

@@ -23,7 +23,7 @@ import torch
 
 from upathfinder.dataset import LabelledDataset
 
-__all__ = ["BatchDataset", "ItemDataset", "epoch_order", "rank_batches"]
+__all__ = ["BatchDataset", "ItemDataset", "epoch_order", "rank_batches", "batch_loader"]
 
 
 class ItemDataset(torch.utils.data.Dataset):
@@ -79,3 +79,13 @@ def rank_batches(n: int, seed: int, epoch: int, batch: int, rank: int = 0, world
     g = batch * world
     steps = n // g
     return [order[s * g + rank * batch: s * g + (rank + 1) * batch].tolist() for s in range(steps)]
+
+
+def batch_loader(ds: BatchDataset, batches: list[list[int]], workers: int, pin: bool):
+    """A ``DataLoader`` over whole batches (``batches``: lists of item indices) with ``workers`` processes."""
+    # Own generator: creating a loader iterator draws a base seed, which must not come from the global RNG
+    # (that stream drives dropout, and a resumed run creates its loader at a different step).
+    return torch.utils.data.DataLoader(ds, batch_size=None, sampler=batches, num_workers=workers,
+                                       pin_memory=pin, persistent_workers=False,
+                                       prefetch_factor=4 if workers > 0 else None,
+                                       generator=torch.Generator().manual_seed(0))

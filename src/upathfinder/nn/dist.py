@@ -10,9 +10,9 @@ import threading
 import torch
 import torch.distributed as dist
 
-from upathfinder.nn.infer import resolve_device
+from upathfinder.nn.device import resolve_device
 
-__all__: list[str] = []
+__all__ = ["log"]
 
 
 class _Dist:
@@ -94,3 +94,11 @@ class _GracefulStop:
         if self._old is not None:
             signal.signal(signal.SIGTERM, self._old)
         return False
+
+
+def log(msg: str, bar=None) -> None:
+    """Print ``[train] msg`` on stderr (through the progress bar when one is drawn, so the bar stays intact)."""
+    if bar is not None and not getattr(bar, "disable", True):
+        bar.write(f"[train] {msg}", file=sys.stderr)
+    else:
+        print(f"[train] {msg}", file=sys.stderr, flush=True)

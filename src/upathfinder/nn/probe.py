@@ -2,8 +2,9 @@
 
 The loss and planning quality disagree at small budgets (measured: validation loss falling while the share of
 optimal paths swung by 10-20 points), so a run is judged the way the report judges a planner: A* with
-h = h_oct / max(cf, 1e-9) against the A* baseline on the same tasks, and against the WA* frontier (w = 1.1 ... 10)
-interpolated at the model's expansions ratio. The baseline and the frontier are computed once per run.
+h = h_oct / clip(cf, 1e-9, 1) (:func:`~upathfinder.core.dijkstra.learned_heuristic`) against the A* baseline on
+the same tasks, and against the WA* frontier (w = 1.1 ... 10) interpolated at the model's expansions ratio, by
+the rules of :mod:`upathfinder.scoring`. The baseline and the frontier are computed once per run.
 
 Example:
     >>> from upathfinder.io.suite import Suite
@@ -22,10 +23,10 @@ import sys
 import numpy as np
 
 from upathfinder.core.astar import astar_batch
-from upathfinder.eval.labels import FRONTIER_WEIGHTS, verdict
-from upathfinder.eval.metrics import aggregate, keep_mask, task_ratios
+from upathfinder.core.dijkstra import learned_heuristic
 from upathfinder.io.suite import Suite
-from upathfinder.planners import octile_batch
+from upathfinder.scoring import FRONTIER_WEIGHTS, PLAN_KEYS, keep_mask, score, verdict
+from upathfinder.suites import resolve_suite
 
 __all__ = ["PlanningProbe", "verdict", "make_probe", "run_probe", "probe_score"]
 
@@ -43,25 +44,21 @@ class PlanningProbe:
         s = suite
         self.base = astar_batch(s.maps, s.starts, s.goals, diagonal=s.diagonal)
         self.kept = keep_mask(s.starts, s.goals, self.base.cost, self.base.found)
-        self.octile = octile_batch(s.maps.shape[1:], s.goals)
         self.frontier: list[tuple[float, dict]] = [(1.0, self._score(self.base))]
         for w in weights:
             r = astar_batch(s.maps, s.starts, s.goals, weight=float(w), diagonal=s.diagonal)
             self.frontier.append((float(w), self._score(r)))
 
     def _score(self, r) -> dict:
-        cr, er, opt = task_ratios(r.cost, r.expansions, r.found, self.base.cost, self.base.expansions)
-        k = self.kept
-        return aggregate(cr[k], er[k], opt[k], r.found[k])
+        return score(r, self.base, self.kept)
 
     def __call__(self, cf: np.ndarray) -> dict:
         """Metrics of A* guided by ``cf`` (N, H, W), aligned with the suite's tasks, and the frontier verdict."""
-        h = self.octile / np.maximum(np.asarray(cf, dtype=np.float64), 1e-9)
         s = self.suite
+        h = learned_heuristic(np.asarray(cf), s.goals)
         r = astar_batch(s.maps, s.starts, s.goals, heuristics=h, diagonal=s.diagonal)
         a = self._score(r)
-        out = {"optimal_found": a["optimal_found"], "cost_ratio_mean": a["cost_ratio_mean"],
-               "exp_ratio_mean": a["exp_ratio_mean"], "failures": a["failures"], "n": a["n"]}
+        out = {k: a[k] for k in PLAN_KEYS}
         out.update(verdict(a, self.frontier))
         return out
 
@@ -70,8 +67,6 @@ def make_probe(cfg):
     """The :class:`PlanningProbe` of a run's ``probe_suite`` (None when off)."""
     if not cfg.probe_suite:
         return None
-    from upathfinder.eval.evaluate import resolve_suite
-
     suite, _ = resolve_suite(cfg.probe_suite)
     suite = suite.select(per_topology=cfg.probe_per_topology, from_end=cfg.probe_tasks == "last")
     if suite.maps.shape[1:] != (cfg.size, cfg.size):

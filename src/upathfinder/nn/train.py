@@ -42,7 +42,6 @@ import json
 import math
 import os
 import shutil
-import sys
 import time
 from dataclasses import fields, replace
 from pathlib import Path
@@ -52,43 +51,20 @@ import torch
 from upathfinder.dataset import LabelledDataset
 from upathfinder.errors import InputError
 from upathfinder.nn.budget import fit_to_budget
-from upathfinder.nn.checkpoint import (
-    CHECKPOINT,
-    Ema,
-    _atomic_torch_save,
-    _rng_state,
-    _set_rng_state,
-    _truncate_metrics,
-    load_checkpoint,
-)
-from upathfinder.nn.data import BatchDataset, rank_batches
-from upathfinder.nn.dist import _Dist, _GracefulStop
-from upathfinder.nn.infer import autocast_context, cpu_has_native_bf16
+from upathfinder.nn.checkpoint import CHECKPOINT, Checkpoint, Ema, _rng_state, _set_rng_state, _truncate_metrics
+from upathfinder.nn.data import BatchDataset, batch_loader, rank_batches
+from upathfinder.nn.device import autocast_context, cpu_has_native_bf16
+from upathfinder.nn.dist import _Dist, _GracefulStop, log
 from upathfinder.nn.model import UPathNet, count_parameters, from_transpath
 from upathfinder.nn.probe import make_probe, run_probe
 from upathfinder.nn.train_config import PRECISION_FIELDS, RUN_CONTROL_FIELDS, TrainConfig, default_lr
 from upathfinder.nn.validate import _Validator, cf_loss, masked_l2
 from upathfinder.nn.weights import load_model, save_model
+from upathfinder.progress import progress
 
-__all__ = ["TrainConfig", "train", "masked_l2", "default_lr", "weights_digest", "RUN_CONTROL_FIELDS",
+__all__ = ["TrainConfig", "Trainer", "train", "masked_l2", "default_lr", "weights_digest", "RUN_CONTROL_FIELDS",
            "CHECKPOINT"]
 
-
-
-def _log(msg: str, bar=None) -> None:
-    if bar is not None and not getattr(bar, "disable", True):
-        bar.write(f"[train] {msg}", file=sys.stderr)
-    else:
-        print(f"[train] {msg}", file=sys.stderr, flush=True)
-
-
-def _loader(ds: BatchDataset, batches: list[list[int]], workers: int, pin: bool):
-    # Own generator: creating a loader iterator draws a base seed, which must not come from the global RNG
-    # (that stream drives dropout, and a resumed run creates its loader at a different step).
-    return torch.utils.data.DataLoader(ds, batch_size=None, sampler=batches, num_workers=workers,
-                                       pin_memory=pin, persistent_workers=False,
-                                       prefetch_factor=4 if workers > 0 else None,
-                                       generator=torch.Generator().manual_seed(0))
 
 
 def _build_model(cfg: TrainConfig) -> UPathNet:
@@ -107,6 +83,375 @@ def _build_model(cfg: TrainConfig) -> UPathNet:
 # ------------------------------------------------------------------------------------------------------ the
 # loop
 
+
+class Trainer:
+    """One training run: ``restore`` a checkpoint (or start), ``step``, ``validate``, ``save``; ``run`` does it all.
+
+    Construction sets up the device and process group only; :meth:`run` builds the model, optimizer, data,
+    validation and probe in a fixed order (the RNG streams depend on it, so a resumed run is bit-exact), then
+    trains until the schedule, the time budget or a signal ends it.
+
+    Example:
+        >>> import tempfile
+        >>> t = Trainer(TrainConfig(out=tempfile.mkdtemp(), size=16, samples=8, epochs=1, batch_size=4,
+        ...                         hidden=32, stages=1, attn_blocks=1, val_samples=4, eval_tasks=0,
+        ...                         device="cpu", progress=False))
+        >>> t.run()["step"], t.step_count
+        (2, 2)
+    """
+
+    def __init__(self, cfg: TrainConfig):
+        self.t_start = time.perf_counter()
+        self.out = Path(cfg.out)
+        self.ckpt_path = self.out / CHECKPOINT
+        self.dd = _Dist(cfg.device)
+        self.device = self.dd.device
+        if cfg.bf16 is None:  # auto: record what was used, so the config and the checkpoint say it
+            cfg = replace(cfg, bf16=cfg.resolved_bf16(self.device))
+        self.cfg = cfg
+        self.metrics = None
+        self.step_count = 0
+        self.best = math.inf
+        self.best_plan = -math.inf
+        self.samples_seen = 0
+        self.elapsed_prev = 0.0
+        self.fit_info: dict = {}
+        self.run_t0 = time.perf_counter()
+
+    # ------------------------------------------------------------------------------------------- set-up
+
+    def _checkpoint(self) -> Checkpoint | None:
+        """The checkpoint to resume from (checked against this run's recipe and world size), or None."""
+        cfg, dd, path = self.cfg, self.dd, self.ckpt_path
+        if not (cfg.resume and path.exists()):
+            if cfg.resume and dd.main:
+                log(f"no checkpoint at {path}; starting fresh")
+            return None
+        ckpt = Checkpoint.read(path)
+        old = TrainConfig.from_dict(json.loads(ckpt.config_json))
+        diff = [f.name for f in fields(TrainConfig) if f.name not in RUN_CONTROL_FIELDS | PRECISION_FIELDS
+                and getattr(old, f.name) != getattr(cfg, f.name)]
+        precision_change = [f"{k}: {getattr(old, k)!r} -> {getattr(cfg, k)!r}" for k in sorted(PRECISION_FIELDS)
+                            if getattr(old, k) != getattr(cfg, k)]
+        if diff:
+            raise InputError(f"{path}: --resume with a different recipe: "
+                             + ", ".join(f"{k}={getattr(cfg, k)!r} (checkpoint {getattr(old, k)!r})"
+                                         for k in diff))
+        if ckpt.world != dd.world:
+            raise InputError(f"{path}: saved with world size {ckpt.world}, resuming with {dd.world}")
+        if precision_change and dd.main:
+            log(f"resuming with changed precision ({'; '.join(precision_change)}): valid, but no longer "
+                f"bit-exact with an uninterrupted run from step {ckpt.step}")
+        return ckpt
+
+    def _build(self) -> None:
+        """Model, optimizer, (compiled / DDP) network, data, validation, weight average, probe: in this order."""
+        cfg, dd, device = self.cfg, self.dd, self.device
+        if cfg.threads is not None:
+            torch.set_num_threads(int(cfg.threads))
+        if dd.main:
+            self.created = not self.out.exists()
+            self.out.mkdir(parents=True, exist_ok=True)
+        dd.barrier()
+
+        torch.manual_seed(cfg.seed)
+        model = self.model = _build_model(cfg)
+        # Dropout masks differ per rank (independent noise); weights are identical (DDP broadcasts rank 0's).
+        torch.manual_seed(cfg.seed * 1_000_003 + 1 + dd.rank)
+        if device.type == "cuda":
+            torch.backends.cudnn.benchmark = True  # fixed input shapes: autotuned conv kernels pay off
+            torch.backends.cuda.matmul.allow_tf32 = True
+        self.use_cl = cfg.resolved_channels_last(device)
+        mf = torch.channels_last if self.use_cl else torch.contiguous_format
+        model.to(device, memory_format=mf)
+        self.lr = cfg.resolved_lr()
+        opt_cls = torch.optim.AdamW if cfg.optimizer == "adamw" else torch.optim.Adam
+        self.opt = opt_cls(model.parameters(), lr=self.lr, weight_decay=cfg.weight_decay)
+        self.bare = torch.compile(model) if cfg.compile else model  # same parameters; compiled on first call
+        self.net = self.bare
+        if dd.enabled:
+            self.net = torch.nn.parallel.DistributedDataParallel(
+                model, device_ids=[device.index] if device.type == "cuda" else None)
+            if cfg.compile:
+                self.net = torch.compile(self.net)
+
+        self.local_bs = cfg.batch_size // dd.world
+        self.train_ds = BatchDataset(LabelledDataset(cfg.data, cfg.size, cfg.samples, cfg.seed))
+        self.spe = cfg.samples // cfg.batch_size  # steps per epoch
+        self.planned = cfg.epochs * self.spe
+        if cfg.max_steps is not None:
+            self.planned = min(self.planned, cfg.max_steps)
+        workers = cfg.num_workers
+        if workers < 0:
+            workers = max(1, (os.cpu_count() or 2) // max(1, dd.world) - 1) if device.type == "cuda" else 0
+        self.workers = workers
+        self.pin = device.type == "cuda"
+        self.validator = _Validator(cfg, device) if dd.main else None
+        self.ema = Ema(model, cfg.ema_decay) if cfg.ema_decay > 0 else None
+        self.probe = make_probe(cfg) if dd.main else None
+        self.info = {"rank0_device": str(device), "world": dd.world, "local_batch": self.local_bs, "lr": self.lr,
+                     "lr_source": "given" if cfg.lr is not None else "8e-3 * min(1, batch/512)",
+                     "parameters": count_parameters(model), "model": model.config.to_dict(), "workers": workers,
+                     "torch": torch.__version__, "threads": torch.get_num_threads()}
+
+    def _scheduler(self) -> torch.optim.lr_scheduler.OneCycleLR:
+        return torch.optim.lr_scheduler.OneCycleLR(self.opt, max_lr=self.lr, total_steps=self.total_steps,
+                                                   pct_start=self.cfg.pct_start)
+
+    def restore(self, ckpt: Checkpoint | None) -> None:
+        """Continue from ``ckpt`` (model, average, optimizer, schedule, RNG, counters), or start: size the
+        schedule (to the time budget with ``budget_mode="fit"``)."""
+        cfg = self.cfg
+        if ckpt is None:
+            self.total_steps, self.fit_info = self.planned, {}
+            if cfg.time_budget_s is not None and cfg.budget_mode == "fit":
+                self.total_steps, self.fit_info = fit_to_budget(
+                    cfg, self.dd, self.step, self.train_ds, self.batches_from(0), self.workers, self.pin,
+                    self.validator, self.model, self.planned, self.t_start, self.device)
+            self.sched = self._scheduler()
+            return
+        self.total_steps = ckpt.total_steps
+        self.step_count = ckpt.step
+        self.elapsed_prev = ckpt.elapsed_s
+        self.best = ckpt.best_val
+        self.samples_seen = ckpt.samples_seen
+        self.model.load_state_dict(ckpt.model, strict=True)
+        if self.ema is not None:
+            if ckpt.ema is None:
+                raise InputError(f"{self.ckpt_path}: the run averages weights (ema_decay={cfg.ema_decay}) but "
+                                 f"the checkpoint has no average")
+            self.ema.load(ckpt.ema)
+        self.best_plan = ckpt.best_plan
+        # Scheduler first: its constructor resets the optimizer's lr/momentum, which the optimizer state
+        # (saved mid-schedule) then overwrites.
+        self.sched = self._scheduler()
+        self.opt.load_state_dict(ckpt.optimizer)
+        self.sched.load_state_dict(ckpt.scheduler)
+        _set_rng_state(ckpt.rng[self.dd.rank], self.device)
+        self.fit_info = json.loads(ckpt.fit_json)
+        if self.dd.main:
+            _truncate_metrics(self.out / "metrics.jsonl", self.step_count)
+            log(f"resumed {self.ckpt_path} at step {self.step_count}/{self.total_steps} (best val {self.best:.6g})")
+
+    def batches_from(self, step: int) -> list[list[int]]:
+        """This rank's batches from global step ``step`` to the end of its epoch."""
+        ep, b = divmod(step, self.spe)
+        return rank_batches(self.cfg.samples, self.cfg.seed, ep, self.local_bs, self.dd.rank, self.dd.world)[b:]
+
+    # ------------------------------------------------------------------------------------------- steps
+
+    def step(self, x: torch.Tensor, y: torch.Tensor, m: torch.Tensor, update: bool = True):
+        """One forward/backward pass; with ``update`` also the optimizer, schedule and average. Returns
+        ``(loss, grad norm)``."""
+        # Timing passes (update=False) use the bare module: no DDP collectives, so ranks may stop at
+        # different counts without deadlocking.
+        cfg, device = self.cfg, self.device
+        mod = self.net if update else self.bare
+        x = x.to(device, non_blocking=True)
+        y = y.to(device, non_blocking=True)
+        m = m.to(device, non_blocking=True)
+        if self.use_cl:
+            x = x.contiguous(memory_format=torch.channels_last)
+        with autocast_context(device, cfg.bf16):
+            pred = mod(x)[:, 0]
+        loss = cf_loss(pred, y, m, cfg.loss, cfg.no_mask, cfg.asym_weight)
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if not update:
+            self.opt.zero_grad(set_to_none=True)
+            return loss.detach(), 0.0
+        gn = 0.0
+        if cfg.grad_clip > 0:
+            gn = torch.nn.utils.clip_grad_norm_(self.model.parameters(), cfg.grad_clip)
+        self.opt.step()
+        self.sched.step()
+        if self.ema is not None:
+            self.ema.update(self.model)
+        return loss.detach(), gn
+
+    def eval_model(self) -> UPathNet:
+        """The weights that are validated and saved: the average when there is one."""
+        return self.ema.model if self.ema is not None else self.model
+
+    def elapsed(self) -> float:
+        """Training wall time, summed over resumes."""
+        return self.elapsed_prev + (time.perf_counter() - self.run_t0)
+
+    def write(self, rec: dict) -> None:
+        """One ``metrics.jsonl`` record (rank 0)."""
+        if self.metrics is not None:
+            self.metrics.write(json.dumps(rec) + "\n")
+            self.metrics.flush()
+
+    def save(self) -> None:
+        """Write ``checkpoint.pt`` (every rank's RNG state gathered to rank 0)."""
+        rngs = self.dd.gather(_rng_state(self.device))
+        if self.dd.main:
+            Checkpoint(model=self.model.state_dict(), optimizer=self.opt.state_dict(),
+                       scheduler=self.sched.state_dict(), rng=rngs, step=self.step_count,
+                       total_steps=self.total_steps, best_val=self.best, samples_seen=self.samples_seen,
+                       elapsed_s=self.elapsed(), world=self.dd.world, config_json=json.dumps(self.cfg.to_dict()),
+                       fit_json=json.dumps(self.fit_info), best_plan=self.best_plan,
+                       ema=self.ema.state() if self.ema is not None else None).write(self.ckpt_path)
+
+    def weights_meta(self, val: dict) -> dict:
+        """The JSON sidecar of saved weights: recipe, schedule, validation, provenance."""
+        cfg = self.cfg
+        recipe = {k: v for k, v in cfg.to_dict().items() if k not in RUN_CONTROL_FIELDS}
+        return {"training": {"recipe": recipe, "lr": self.lr, "total_steps": self.total_steps,
+                             "world": self.dd.world},
+                "samples_seen": self.samples_seen, "step": self.step_count, "val_loss": val.get("val_loss"),
+                "val": val, "wall_time_s": self.elapsed(), "warm_start": cfg.warm_start,
+                "ema_decay": cfg.ema_decay, "ema_updates": self.ema.updates if self.ema is not None else None,
+                "license": "MIT" + (" (warm start: TransPath weights, MIT, see LICENSE-transpath)"
+                                    if cfg.warm_start else ""),
+                "attribution": "upathfinder" + ("; initial weights TransPath (Kirilenko et al., AAAI 2023)"
+                                                if cfg.warm_start else "")}
+
+    def validate(self) -> dict:
+        """Validation loss and planning metrics (rank 0), the probe, and the best / best-plan weights."""
+        val = {}
+        if self.dd.main and self.validator is not None:
+            t0 = time.perf_counter()
+            em = self.eval_model()
+            val = self.validator(em)
+            val["val_time_s"] = time.perf_counter() - t0
+            if val.get("val_loss") is not None and val["val_loss"] < self.best:
+                self.best = val["val_loss"]
+                save_model(em, self.out / "best", self.weights_meta(val))
+            if self.probe is not None:
+                t1 = time.perf_counter()
+                val["plan"] = run_probe(self.probe, em, self.cfg, self.device)
+                val["plan"]["time_s"] = time.perf_counter() - t1
+                score = val["plan"]["score"]
+                if score > self.best_plan:
+                    self.best_plan = score
+                    save_model(em, self.out / "best-plan", self.weights_meta(val))
+                val["best_plan"] = self.best_plan
+            self.write({"event": "val", "step": self.step_count, "samples": self.samples_seen,
+                        "elapsed_s": self.elapsed(), **val, "best_val": self.best})
+        self.dd.barrier()
+        return val
+
+    # ------------------------------------------------------------------------------------------- the run
+
+    def _announce(self) -> None:
+        cfg, dd, device = self.cfg, self.dd, self.device
+        self.info.update(total_steps=self.total_steps, planned_steps=self.planned, steps_per_epoch=self.spe,
+                         fit=self.fit_info)
+        if dd.main and self.total_steps <= cfg.val_every_steps:
+            log(f"note: {self.total_steps} steps <= val_every_steps={cfg.val_every_steps}: validation (and the "
+                f"best checkpoint) only at the start and the end; pass a smaller --val-every for more")
+        if dd.main and cfg.bf16 and device.type == "cpu" and cpu_has_native_bf16() is False:
+            log("WARNING: --bf16 on a CPU without AVX512-BF16/AMX: bf16 is emulated and much slower than "
+                "fp32 (measured ~12x on an AVX2 machine for this network); drop --bf16 on this machine")
+        if dd.main:
+            conf = json.dumps({"train": cfg.to_dict(), "run": self.info}, indent=2)
+            (self.out / "config.json").write_text(conf + "\n")
+            log(f"{count_parameters(self.model):,} parameters, device {device} x{dd.world}, global batch "
+                f"{cfg.batch_size}, max lr {self.lr:g} ({self.info['lr_source']}), {self.total_steps} steps "
+                f"({self.total_steps * cfg.batch_size:,} samples), bf16={cfg.bf16}, "
+                f"channels_last={self.use_cl}, workers={self.workers}, threads={torch.get_num_threads()}")
+
+    def _loop(self, stopper: _GracefulStop, resumed: bool) -> tuple[str, dict]:
+        cfg, dd, device = self.cfg, self.dd, self.device
+        bar = progress(total=self.total_steps, desc="train", unit="step",
+                       disable=None if (cfg.progress and dd.main) else True)
+        bar.update(self.step_count)
+        self.net.train()
+        stop_reason = "done"
+        loss_acc, loss_n = torch.zeros((), device=device), 0
+        t_log, s_log = time.perf_counter(), self.samples_seen
+        last_ckpt_t = self.run_t0
+        last_val: dict = {}
+        if self.step_count == 0 and not resumed:
+            last_val = self.validate()
+        while self.step_count < self.total_steps:
+            loader = batch_loader(self.train_ds, self.batches_from(self.step_count), self.workers, self.pin)
+            for x, y, m in loader:
+                loss, _ = self.step(x, y, m, update=True)
+                self.step_count += 1
+                step = self.step_count
+                self.samples_seen += cfg.batch_size
+                loss_acc += loss  # stays on the device: no sync per step
+                loss_n += 1
+                bar.update(1)
+                if step % cfg.log_every_steps == 0 or step == self.total_steps:
+                    now = time.perf_counter()
+                    sps = (self.samples_seen - s_log) / max(now - t_log, 1e-9)
+                    rec = {"event": "train", "step": step, "epoch": (step - 1) // self.spe,
+                           "samples": self.samples_seen, "loss": float(loss_acc) / loss_n,
+                           "lr": self.sched.get_last_lr()[0], "samples_per_s": sps, "elapsed_s": self.elapsed()}
+                    self.write(rec)
+                    bar.set_postfix(loss=f"{rec['loss']:.4g}", sps=f"{sps:.0f}", refresh=False)
+                    loss_acc, loss_n, t_log, s_log = torch.zeros((), device=device), 0, now, self.samples_seen
+                if step % cfg.val_every_steps == 0 and step < self.total_steps:
+                    last_val = self.validate()
+                    if last_val.get("val_loss") is not None:
+                        bar.set_postfix(loss=f"{float(loss):.4g}", val=f"{last_val['val_loss']:.4g}",
+                                        refresh=False)
+                now = time.perf_counter()
+                flags = [float(now - last_ckpt_t >= cfg.checkpoint_every_s),
+                         float(cfg.time_budget_s is not None and self.elapsed() >= cfg.time_budget_s),
+                         float(stopper.hit)]
+                flags = dd.broadcast_flags(flags)
+                if flags[0] or flags[1] or flags[2]:
+                    self.save()
+                    last_ckpt_t = time.perf_counter()
+                if (flags[1] or flags[2]) and step < self.total_steps:
+                    stop_reason = "signal" if flags[2] else "time_budget"
+                    break
+                if step >= self.total_steps:
+                    break
+            del loader
+            if stop_reason != "done":
+                break
+        bar.close()
+        return stop_reason, last_val
+
+    def run(self) -> dict:
+        """Train (or resume) to the end; returns the summary (also the last line of ``metrics.jsonl``)."""
+        cfg, dd = self.cfg, self.dd
+        stopper = _GracefulStop().__enter__()
+        self.created = False  # set once this run made OUT: a failure before its first checkpoint removes it again
+        try:
+            if cfg.batch_size % dd.world:
+                raise InputError(f"batch_size={cfg.batch_size} is not divisible by the world size {dd.world}")
+            ckpt = self._checkpoint()
+            self._build()
+            self.restore(ckpt)
+            resumed = ckpt is not None
+            del ckpt  # the restored tensors live in the model and optimizer now
+            self._announce()
+            self.metrics = open(self.out / "metrics.jsonl", "a") if dd.main else None  # noqa: SIM115 - closed below
+            self.run_t0 = time.perf_counter()
+            stop_reason, last_val = self._loop(stopper, resumed)
+            step = self.step_count
+            last_val = self.validate() if (step == self.total_steps or stop_reason != "done") else last_val
+            self.save()
+            if dd.main:
+                save_model(self.eval_model(), self.out / "last", self.weights_meta(last_val))
+                if not (self.out / "best.safetensors").exists():
+                    save_model(self.eval_model(), self.out / "best", self.weights_meta(last_val))
+            summary = {"event": "end", "step": step, "total_steps": self.total_steps, "samples": self.samples_seen,
+                       "best_val": self.best, "stop": stop_reason, "elapsed_s": self.elapsed(),
+                       "weights_sha256": weights_digest(self.model), **last_val}
+            self.write(summary)
+            if self.metrics is not None:
+                self.metrics.close()
+                log(f"{stop_reason} at step {step}/{self.total_steps}, best val {self.best:.6g}, "
+                    f"{self.elapsed():.0f} s; weights in {self.out}")
+            dd.barrier()
+            return summary
+        except BaseException:
+            if self.created and not self.ckpt_path.exists():
+                shutil.rmtree(self.out, ignore_errors=True)  # no half-filled folder from a run that never checkpointed
+            raise
+        finally:
+            stopper.__exit__(None, None, None)
+            dd.close()
+
+
 def train(cfg: TrainConfig) -> dict:
     """Run (or resume) training; returns a summary dict (also the last line of ``metrics.jsonl``).
 
@@ -118,301 +463,7 @@ def train(cfg: TrainConfig) -> dict:
         >>> s["step"]
         2
     """
-    t_start = time.perf_counter()
-    out = Path(cfg.out)
-    ckpt_path = out / CHECKPOINT
-    dd = _Dist(cfg.device)
-    device = dd.device
-    if cfg.bf16 is None:  # auto: record what was used, so the config and the checkpoint say it
-        cfg = replace(cfg, bf16=cfg.resolved_bf16(device))
-    stopper = _GracefulStop().__enter__()
-    created = False  # set once this run made OUT: a failure before its first checkpoint removes it again
-    try:
-        if cfg.batch_size % dd.world:
-            raise InputError(f"batch_size={cfg.batch_size} is not divisible by the world size {dd.world}")
-        local_bs = cfg.batch_size // dd.world
-        ckpt = None
-        if cfg.resume and ckpt_path.exists():
-            ckpt = load_checkpoint(ckpt_path)
-            old = TrainConfig.from_dict(json.loads(ckpt["config_json"]))
-            diff = [f.name for f in fields(TrainConfig) if f.name not in RUN_CONTROL_FIELDS | PRECISION_FIELDS
-                    and getattr(old, f.name) != getattr(cfg, f.name)]
-            precision_change = [f"{k}: {getattr(old, k)!r} -> {getattr(cfg, k)!r}" for k in sorted(PRECISION_FIELDS)
-                                if getattr(old, k) != getattr(cfg, k)]
-            if diff:
-                raise InputError(f"{ckpt_path}: --resume with a different recipe: "
-                                 + ", ".join(f"{k}={getattr(cfg, k)!r} (checkpoint {getattr(old, k)!r})"
-                                             for k in diff))
-            if ckpt["world"] != dd.world:
-                raise InputError(f"{ckpt_path}: saved with world size {ckpt['world']}, resuming with "
-                                 f"{dd.world}")
-            if precision_change and dd.main:
-                _log(f"resuming with changed precision ({'; '.join(precision_change)}): valid, but no longer "
-                     f"bit-exact with an uninterrupted run from step {ckpt['step']}")
-        elif cfg.resume and dd.main:
-            _log(f"no checkpoint at {ckpt_path}; starting fresh")
-        if cfg.threads is not None:
-            torch.set_num_threads(int(cfg.threads))
-        if dd.main:
-            created = not out.exists()
-            out.mkdir(parents=True, exist_ok=True)
-        dd.barrier()
-
-        torch.manual_seed(cfg.seed)
-        model = _build_model(cfg)
-        # Dropout masks differ per rank (independent noise); weights are identical (DDP broadcasts rank 0's).
-        torch.manual_seed(cfg.seed * 1_000_003 + 1 + dd.rank)
-        if device.type == "cuda":
-            torch.backends.cudnn.benchmark = True  # fixed input shapes: autotuned conv kernels pay off
-            torch.backends.cuda.matmul.allow_tf32 = True
-        use_cl = cfg.resolved_channels_last(device)
-        mf = torch.channels_last if use_cl else torch.contiguous_format
-        model.to(device, memory_format=mf)
-        lr = cfg.resolved_lr()
-        opt_cls = torch.optim.AdamW if cfg.optimizer == "adamw" else torch.optim.Adam
-        opt = opt_cls(model.parameters(), lr=lr, weight_decay=cfg.weight_decay)
-        bare = torch.compile(model) if cfg.compile else model  # same parameters; compiled on first call
-        net = bare
-        if dd.enabled:
-            net = torch.nn.parallel.DistributedDataParallel(
-                model, device_ids=[device.index] if device.type == "cuda" else None)
-            if cfg.compile:
-                net = torch.compile(net)
-
-        train_ds = BatchDataset(LabelledDataset(cfg.data, cfg.size, cfg.samples, cfg.seed))
-        spe = cfg.samples // cfg.batch_size  # steps per epoch
-        planned = cfg.epochs * spe
-        if cfg.max_steps is not None:
-            planned = min(planned, cfg.max_steps)
-        workers = cfg.num_workers
-        if workers < 0:
-            workers = max(1, (os.cpu_count() or 2) // max(1, dd.world) - 1) if device.type == "cuda" else 0
-        pin = device.type == "cuda"
-
-        def batches_from(step: int) -> list[list[int]]:
-            ep, b = divmod(step, spe)
-            return rank_batches(cfg.samples, cfg.seed, ep, local_bs, dd.rank, dd.world)[b:]
-
-        def step_fn(x, y, m, update: bool):
-            # Timing passes (update=False) use the bare module: no DDP collectives, so ranks may stop at
-            # different counts without deadlocking.
-            mod = net if update else bare
-            x = x.to(device, non_blocking=True)
-            y = y.to(device, non_blocking=True)
-            m = m.to(device, non_blocking=True)
-            if use_cl:
-                x = x.contiguous(memory_format=torch.channels_last)
-            with autocast_context(device, cfg.bf16):
-                pred = mod(x)[:, 0]
-            loss = cf_loss(pred, y, m, cfg.loss, cfg.no_mask, cfg.asym_weight)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            if not update:
-                opt.zero_grad(set_to_none=True)
-                return loss.detach(), 0.0
-            gn = 0.0
-            if cfg.grad_clip > 0:
-                gn = torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
-            opt.step()
-            sched.step()
-            if ema is not None:
-                ema.update(model)
-            return loss.detach(), gn
-
-        validator = _Validator(cfg, device) if dd.main else None
-        ema = Ema(model, cfg.ema_decay) if cfg.ema_decay > 0 else None
-        probe = make_probe(cfg) if dd.main else None
-
-        def eval_model() -> UPathNet:
-            return ema.model if ema is not None else model
-        info = {"rank0_device": str(device), "world": dd.world, "local_batch": local_bs, "lr": lr,
-                "lr_source": "given" if cfg.lr is not None else "8e-3 * min(1, batch/512)",
-                "parameters": count_parameters(model), "model": model.config.to_dict(), "workers": workers,
-                "torch": torch.__version__, "threads": torch.get_num_threads()}
-
-        if ckpt is not None:
-            total_steps = int(ckpt["total_steps"])
-            step = int(ckpt["step"])
-            elapsed_prev = float(ckpt["elapsed_s"])
-            best = float(ckpt["best_val"])
-            samples_seen = int(ckpt["samples_seen"])
-            model.load_state_dict(ckpt["model"], strict=True)
-            if ema is not None:
-                if "ema" not in ckpt:
-                    raise InputError(f"{ckpt_path}: the run averages weights (ema_decay={cfg.ema_decay}) but the "
-                                     f"checkpoint has no average")
-                ema.load(ckpt["ema"])
-            best_plan = float(ckpt.get("best_plan", -math.inf))
-            # Scheduler first: its constructor resets the optimizer's lr/momentum, which the optimizer state
-            # (saved mid-schedule) then overwrites.
-            sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=total_steps,
-                                                        pct_start=cfg.pct_start)
-            opt.load_state_dict(ckpt["optimizer"])
-            sched.load_state_dict(ckpt["scheduler"])
-            _set_rng_state(ckpt["rng"][dd.rank], device)
-            fit_info = json.loads(ckpt.get("fit_json", "{}"))
-            if dd.main:
-                _truncate_metrics(out / "metrics.jsonl", step)
-                _log(f"resumed {ckpt_path} at step {step}/{total_steps} (best val {best:.6g})")
-        else:
-            step, elapsed_prev, best, samples_seen = 0, 0.0, math.inf, 0
-            best_plan = -math.inf
-            total_steps, fit_info = planned, {}
-            if cfg.time_budget_s is not None and cfg.budget_mode == "fit":
-                total_steps, fit_info = fit_to_budget(cfg, dd, step_fn, train_ds, batches_from(0), workers,
-                                                       pin, validator, model, planned, t_start, device)
-            sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=total_steps,
-                                                        pct_start=cfg.pct_start)
-        info.update(total_steps=total_steps, planned_steps=planned, steps_per_epoch=spe, fit=fit_info)
-        if dd.main and total_steps <= cfg.val_every_steps:
-            _log(f"note: {total_steps} steps <= val_every_steps={cfg.val_every_steps}: validation (and the best "
-                 f"checkpoint) only at the start and the end; pass a smaller --val-every for more")
-        if dd.main and cfg.bf16 and device.type == "cpu" and cpu_has_native_bf16() is False:
-            _log("WARNING: --bf16 on a CPU without AVX512-BF16/AMX: bf16 is emulated and much slower than "
-                 "fp32 (measured ~12x on an AVX2 machine for this network); drop --bf16 on this machine")
-        if dd.main:
-            conf = json.dumps({"train": cfg.to_dict(), "run": info}, indent=2)
-            (out / "config.json").write_text(conf + "\n")
-            _log(f"{count_parameters(model):,} parameters, device {device} x{dd.world}, global batch "
-                 f"{cfg.batch_size}, max lr {lr:g} ({info['lr_source']}), {total_steps} steps "
-                 f"({total_steps * cfg.batch_size:,} samples), bf16={cfg.bf16}, "
-                 f"channels_last={use_cl}, workers={workers}, threads={torch.get_num_threads()}")
-
-        metrics = open(out / "metrics.jsonl", "a") if dd.main else None  # noqa: SIM115 - closed in finally
-        run_t0 = time.perf_counter()
-        last_ckpt_t = run_t0
-
-        def elapsed() -> float:
-            return elapsed_prev + (time.perf_counter() - run_t0)
-
-        def write(rec: dict) -> None:
-            if metrics is not None:
-                metrics.write(json.dumps(rec) + "\n")
-                metrics.flush()
-
-        def save_ckpt() -> None:
-            rngs = dd.gather(_rng_state(device))
-            if dd.main:
-                _atomic_torch_save({
-                    "model": model.state_dict(), "optimizer": opt.state_dict(),
-                    "scheduler": sched.state_dict(),
-                    "rng": rngs, "step": step, "total_steps": total_steps, "best_val": best,
-                    "samples_seen": samples_seen, "elapsed_s": elapsed(), "world": dd.world,
-                    "config_json": json.dumps(cfg.to_dict()), "fit_json": json.dumps(fit_info),
-                    "best_plan": best_plan, **({"ema": ema.state()} if ema is not None else {}),
-                }, ckpt_path)
-
-        def weights_meta(val: dict) -> dict:
-            recipe = {k: v for k, v in cfg.to_dict().items() if k not in RUN_CONTROL_FIELDS}
-            return {"training": {"recipe": recipe,
-                                 "lr": lr, "total_steps": total_steps, "world": dd.world},
-                    "samples_seen": samples_seen, "step": step, "val_loss": val.get("val_loss"),
-                    "val": val, "wall_time_s": elapsed(), "warm_start": cfg.warm_start,
-                    "ema_decay": cfg.ema_decay, "ema_updates": ema.updates if ema is not None else None,
-                    "license": "MIT" + (" (warm start: TransPath weights, MIT, see LICENSE-transpath)"
-                                        if cfg.warm_start else ""),
-                    "attribution": "upathfinder" + ("; initial weights TransPath (Kirilenko et al., AAAI 2023)"
-                                              if cfg.warm_start else "")}
-
-        def validate() -> dict:
-            nonlocal best, best_plan
-            val = {}
-            if dd.main and validator is not None:
-                t0 = time.perf_counter()
-                em = eval_model()
-                val = validator(em)
-                val["val_time_s"] = time.perf_counter() - t0
-                if val.get("val_loss") is not None and val["val_loss"] < best:
-                    best = val["val_loss"]
-                    save_model(em, out / "best", weights_meta(val))
-                if probe is not None:
-                    t1 = time.perf_counter()
-                    val["plan"] = run_probe(probe, em, cfg, device)
-                    val["plan"]["time_s"] = time.perf_counter() - t1
-                    score = val["plan"]["score"]
-                    if score > best_plan:
-                        best_plan = score
-                        save_model(em, out / "best-plan", weights_meta(val))
-                    val["best_plan"] = best_plan
-                write({"event": "val", "step": step, "samples": samples_seen, "elapsed_s": elapsed(), **val,
-                       "best_val": best})
-            dd.barrier()
-            return val
-
-        from upathfinder.progress import progress
-
-        bar = progress(total=total_steps, desc="train", unit="step",
-                       disable=None if (cfg.progress and dd.main) else True)
-        bar.update(step)
-        net.train()
-        stop_reason = "done"
-        loss_acc, loss_n, t_log, s_log = torch.zeros((), device=device), 0, time.perf_counter(), samples_seen
-        last_val: dict = {}
-        if step == 0 and ckpt is None:
-            last_val = validate()
-        while step < total_steps:
-            loader = _loader(train_ds, batches_from(step), workers, pin)
-            for x, y, m in loader:
-                loss, _ = step_fn(x, y, m, update=True)
-                step += 1
-                samples_seen += cfg.batch_size
-                loss_acc += loss  # stays on the device: no sync per step
-                loss_n += 1
-                bar.update(1)
-                if step % cfg.log_every_steps == 0 or step == total_steps:
-                    now = time.perf_counter()
-                    sps = (samples_seen - s_log) / max(now - t_log, 1e-9)
-                    rec = {"event": "train", "step": step, "epoch": (step - 1) // spe,
-                           "samples": samples_seen, "loss": float(loss_acc) / loss_n,
-                           "lr": sched.get_last_lr()[0], "samples_per_s": sps, "elapsed_s": elapsed()}
-                    write(rec)
-                    bar.set_postfix(loss=f"{rec['loss']:.4g}", sps=f"{sps:.0f}", refresh=False)
-                    loss_acc, loss_n, t_log, s_log = torch.zeros((), device=device), 0, now, samples_seen
-                if step % cfg.val_every_steps == 0 and step < total_steps:
-                    last_val = validate()
-                    if last_val.get("val_loss") is not None:
-                        bar.set_postfix(loss=f"{float(loss):.4g}", val=f"{last_val['val_loss']:.4g}",
-                                        refresh=False)
-                now = time.perf_counter()
-                flags = [float(now - last_ckpt_t >= cfg.checkpoint_every_s),
-                         float(cfg.time_budget_s is not None and elapsed() >= cfg.time_budget_s),
-                         float(stopper.hit)]
-                flags = dd.broadcast_flags(flags)
-                if flags[0] or flags[1] or flags[2]:
-                    save_ckpt()
-                    last_ckpt_t = time.perf_counter()
-                if (flags[1] or flags[2]) and step < total_steps:
-                    stop_reason = "signal" if flags[2] else "time_budget"
-                    break
-                if step >= total_steps:
-                    break
-            del loader
-            if stop_reason != "done":
-                break
-        bar.close()
-        last_val = validate() if (step == total_steps or stop_reason != "done") else last_val
-        save_ckpt()
-        if dd.main:
-            save_model(eval_model(), out / "last", weights_meta(last_val))
-            if not (out / "best.safetensors").exists():
-                save_model(eval_model(), out / "best", weights_meta(last_val))
-        summary = {"event": "end", "step": step, "total_steps": total_steps, "samples": samples_seen,
-                   "best_val": best, "stop": stop_reason, "elapsed_s": elapsed(),
-                   "weights_sha256": weights_digest(model), **last_val}
-        write(summary)
-        if metrics is not None:
-            metrics.close()
-            _log(f"{stop_reason} at step {step}/{total_steps}, best val {best:.6g}, {elapsed():.0f} s; "
-                 f"weights in {out}")
-        dd.barrier()
-        return summary
-    except BaseException:
-        if created and not (out / CHECKPOINT).exists():
-            shutil.rmtree(out, ignore_errors=True)  # no half-filled folder from a run that never checkpointed
-        raise
-    finally:
-        stopper.__exit__(None, None, None)
-        dd.close()
+    return Trainer(cfg).run()
 
 
 def weights_digest(model: torch.nn.Module) -> str:

@@ -1,16 +1,25 @@
-"""Every setting of a training run, as one typed object with a description per field."""
+"""Every setting of a training run, as one typed object with a description per field.
+
+The fields' types, descriptions and metadata are also the ``upathfinder train`` options (:func:`cli_options`):
+``--field-name`` (``metadata["flag"]`` where the option is named otherwise), ``choices`` from a ``Literal``, a
+``--no-...`` switch for a field that defaults to True, both ``--x`` / ``--no-x`` for an optional bool.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+import types
+import typing
+from dataclasses import MISSING, asdict, dataclass, field, fields
+from typing import Literal
 
 import torch
 
 from upathfinder.errors import InputError
 from upathfinder.nn.model import ModelConfig
 
-__all__ = ["TrainConfig", "default_lr", "RUN_CONTROL_FIELDS", "PRECISION_FIELDS", "LOSSES"]
+__all__ = ["TrainConfig", "default_lr", "RUN_CONTROL_FIELDS", "PRECISION_FIELDS", "LOSSES", "CliOption",
+           "cli_options"]
 
 
 #: Fields that may differ between a run and its resumption (they do not change what is computed).
@@ -21,11 +30,16 @@ RUN_CONTROL_FIELDS = frozenset({"out", "resume", "device", "num_workers", "check
 #: Fields that change the arithmetic but not the recipe: a resumed run may change them (a CPU without native
 #: bf16 would run a bf16 recipe ~12x slower); the log records the change, and bit-exact resume ends there.
 PRECISION_FIELDS = frozenset({"bf16", "compile"})
-LOSSES = ("l2", "l2+inv-cf", "l2-asym")
+Loss = Literal["l2", "l2+inv-cf", "l2-asym"]
+LOSSES = typing.get_args(Loss)
 
 
-def _h(text: str, default=None, **kw):
-    return field(default=default, metadata={"help": text}, **kw)
+def _h(text: str, default=None, *, flag: str | None = None, metavar: str | None = None, group: str | None = None,
+       required: bool = False, **kw):
+    """A field with its description and, for the command line, its option name, metavar, help group (a field
+    without one joins the previous field's group) and whether the option is required."""
+    meta = {"help": text, "flag": flag, "metavar": metavar, "group": group, "required": required}
+    return field(default=default, metadata={k: v for k, v in meta.items() if v}, **kw)
 
 
 @dataclass
@@ -40,22 +54,22 @@ class TrainConfig:
     """
 
     out: str = _h("output directory (config.json, metrics.jsonl, checkpoint.pt, best/last weights)",
-                  "runs/upath")
+                  "runs/upath", group="run", required=True)
     data: str = _h("map generator of the training and validation data (upathfinder.maps.registry), or a comma "
                    "list mixed in equal shares (item i from the i % k-th name; 'training' = all four)",
-                   "beta-figures")
+                   "beta-figures", group="data")
     size: int = _h("map side in cells", 64)
     samples: int = _h("distinct training items (one epoch)", 512_000)
     val_samples: int = _h("validation items (disjoint seed: seed + 1_000_003)", 1024)
-    epochs: int = _h("epochs over the training items", 50)
+    epochs: int = _h("epochs over the training items", 50, group="optimisation")
     batch_size: int = _h("global batch size (split over DDP ranks)", 512)
     lr: float | None = _h("OneCycle max lr; None = 8e-3 * min(1, batch_size / 512)", None)
-    optimizer: str = _h("adam | adamw", "adam")
+    optimizer: Literal["adam", "adamw"] = _h("adam | adamw", "adam")
     weight_decay: float = _h("weight decay (adamw: decoupled)", 0.0)
     pct_start: float = _h("OneCycle warm-up fraction", 0.3)
     grad_clip: float = _h("max gradient norm (0 = off)", 1.0)
     max_steps: int | None = _h("cap on the total optimizer steps (the schedule is sized to it)", None)
-    hidden: int = _h("network width", 64)
+    hidden: int = _h("network width", 64, group="model")
     stages: int | None = _h("down/up stages; None = log2(size / 8) (8x8 bottleneck)", None)
     attn_blocks: int = _h("transformer blocks", 4)
     heads: int = _h("attention heads", 4)
@@ -63,7 +77,7 @@ class TrainConfig:
     skips: bool = _h("UPath skip connections (False = TransPath)", True)
     skip_gate: bool = _h("zero-initialised learnable scalar per skip", False)
     no_mask: bool = _h("ablation: plain MSE over all cells instead of the masked L2", False)
-    loss: str = _h("'l2' (the paper's masked L2) | 'l2+inv-cf': half that, half an L2 weighted by 1 / max(cf*, "
+    loss: Loss = _h("'l2' (the paper's masked L2) | 'l2+inv-cf': half that, half an L2 weighted by 1 / max(cf*, "
                    "0.05) over reachable cells (A*'s expansions follow the relative error of h = h_oct / cf) "
                    "| 'l2-asym': cells where cf < cf* (h overestimates: suboptimal paths) weigh asym_weight times more",
                    "l2")
@@ -76,7 +90,7 @@ class TrainConfig:
                                 None)
     bf16: bool | None = _h("bf16 autocast (CUDA AMP / CPU autocast); None = auto: on for CUDA GPUs with bf16 and CPUs "
                            "with AMX / AVX512-BF16 (faster there, docs/benchmarks.md), off elsewhere (emulated: "
-                           "~12x slower)", None)
+                           "~12x slower)", None, group="run")
     compile: bool = _h("torch.compile the network for the training steps (inductor; needs a C++ compiler on CPU): "
                        "measured 1.27x samples/s on an AMX CPU at 2 threads (docs/benchmarks.md), after a one-off "
                        "compile of a minute or two; validation and the probe run the plain module", False)
@@ -86,7 +100,8 @@ class TrainConfig:
                                  None)
     probe_per_topology: int = _h("tasks per topology of the probe suite (100 on UPF = 1,000 tasks: with 20 the WA* "
                                  "curve itself read 6-12 points off the 2,000-task milestone set)", 100)
-    probe_tasks: str = _h("'last': the last probe_per_topology tasks of each topology, disjoint from the first-N "
+    probe_tasks: Literal["last", "first"] = _h(
+                          "'last': the last probe_per_topology tasks of each topology, disjoint from the first-N "
                           "slices the reports evaluate (so choosing a checkpoint does not look at them); 'first': "
                           "the first N (runs written before this field)", "last")
     probe_min_saving: float = _h("a checkpoint ranks for best-plan only when it saves at least this share of A*'s "
@@ -97,17 +112,18 @@ class TrainConfig:
                                     "slower for training on AVX2 CPUs)", None)
     device: str = _h("cpu | cuda | cuda:N | auto", "auto")
     num_workers: int = _h("DataLoader workers building batches; -1 = auto (cuda: all cores but one, cpu: 0)",
-                          -1)
-    seed: int = _h("seed of data, order, init and dropout", 0)
-    checkpoint_every_s: float = _h("seconds between checkpoints", 120.0)
-    val_every_steps: int = _h("steps between validations (also at the end)", 500)
-    log_every_steps: int = _h("steps between metrics.jsonl training records", 10)
+                          -1, flag="workers")
+    seed: int = _h("seed of data, order, init and dropout", 0, group="data")
+    checkpoint_every_s: float = _h("seconds between checkpoints", 120.0, flag="checkpoint-every", metavar="S",
+                                   group="run")
+    val_every_steps: int = _h("steps between validations (also at the end)", 500, flag="val-every", metavar="STEPS")
+    log_every_steps: int = _h("steps between metrics.jsonl training records", 10, flag="log-every", metavar="STEPS")
     eval_tasks: int = _h("validation tasks for the planning metric (A* expansions ratio); 0 = off", 32)
     time_budget_s: float | None = _h("stop cleanly after this much training wall time (summed over resumes)",
-                                     None)
-    budget_mode: str = _h("'fit': size the schedule to the budget from measured step time; 'stop': only stop",
-                          "fit")
-    resume: bool = _h("continue from OUT/checkpoint.pt", False)
+                                     None, flag="time-budget", metavar="S", group="optimisation")
+    budget_mode: Literal["fit", "stop"] = _h("'fit': size the schedule to the budget from measured step time; "
+                                             "'stop': only stop", "fit")
+    resume: bool = _h("continue from OUT/checkpoint.pt", False, group="run")
     progress: bool = _h("show a progress bar", True)
 
     def __post_init__(self) -> None:
@@ -121,10 +137,9 @@ class TrainConfig:
             raise InputError(f"TrainConfig: samples={self.samples} < batch_size={self.batch_size}")
         if self.val_samples < 0 or self.eval_tasks < 0:
             raise InputError("TrainConfig: val_samples and eval_tasks must be >= 0")
-        if self.optimizer not in ("adam", "adamw"):
-            raise InputError(f"TrainConfig: optimizer={self.optimizer!r} (use adam or adamw)")
-        if self.budget_mode not in ("fit", "stop"):
-            raise InputError(f"TrainConfig: budget_mode={self.budget_mode!r} (use fit or stop)")
+        for name, choices in _choices().items():  # the Literal fields: one rule, from their types
+            if getattr(self, name) not in choices:
+                raise InputError(f"TrainConfig: {name}={getattr(self, name)!r} (use one of {', '.join(choices)})")
         if self.lr is not None and not self.lr > 0:
             raise InputError(f"TrainConfig: lr={self.lr} must be > 0")
         if self.max_steps is not None and self.max_steps < 1:
@@ -134,14 +149,10 @@ class TrainConfig:
         from upathfinder.maps.registry import parse_names
 
         parse_names(self.data)  # an unknown generator fails here, not after the set-up
-        if self.loss not in LOSSES:
-            raise InputError(f"TrainConfig: loss={self.loss!r} (use one of {', '.join(LOSSES)})")
         if not 0.0 <= self.ema_decay < 1.0:
             raise InputError(f"TrainConfig: ema_decay={self.ema_decay} must be in [0, 1)")
         if self.threads is not None and self.threads < 1:
             raise InputError(f"TrainConfig: threads={self.threads} must be >= 1")
-        if self.probe_tasks not in ("first", "last"):
-            raise InputError(f"TrainConfig: probe_tasks={self.probe_tasks!r} (use first or last)")
         if not self.asym_weight > 0:
             raise InputError(f"TrainConfig: asym_weight={self.asym_weight} must be > 0")
         if not 0.0 <= self.probe_min_saving < 1.0:
@@ -167,7 +178,7 @@ class TrainConfig:
             return bool(self.bf16)
         if device.type == "cuda":
             return bool(torch.cuda.is_bf16_supported())
-        from upathfinder.nn.infer import cpu_has_native_bf16
+        from upathfinder.nn.device import cpu_has_native_bf16
 
         return bool(cpu_has_native_bf16())
 
@@ -211,3 +222,62 @@ def default_lr(batch_size: int) -> float:
         0.002
     """
     return 8e-3 * min(1.0, batch_size / 512)
+
+
+def _choices() -> dict[str, tuple]:
+    """The ``Literal`` fields of :class:`TrainConfig` and their values."""
+    hints = typing.get_type_hints(TrainConfig)
+    return {f.name: typing.get_args(hints[f.name]) for f in fields(TrainConfig)
+            if typing.get_origin(hints[f.name]) is Literal}
+
+
+@dataclass(frozen=True)
+class CliOption:
+    """One ``upathfinder train`` option of a :class:`TrainConfig` field (see :func:`cli_options`)."""
+
+    field: str
+    flags: tuple[str, ...]  # ("--lr",); an optional bool has ("--bf16", "--no-bf16")
+    kind: str  # "value" | "true" (store_true) | "false" (store_false) | "both" (--x and --no-x)
+    type: type | None
+    choices: tuple | None
+    help: str
+    group: str
+    metavar: str | None = None
+    required: bool = False
+
+
+def cli_options() -> list[CliOption]:
+    """The command-line options of every :class:`TrainConfig` field, in field order.
+
+    Example:
+        >>> opts = {o.field: o for o in cli_options()}
+        >>> opts["skips"].flags, opts["num_workers"].flags, opts["bf16"].flags, opts["loss"].choices
+        (('--no-skips',), ('--workers',), ('--bf16', '--no-bf16'), ('l2', 'l2+inv-cf', 'l2-asym'))
+    """
+    hints = typing.get_type_hints(TrainConfig)
+    out, group = [], "run"
+    for f in fields(TrainConfig):
+        meta = f.metadata
+        group = meta.get("group", group)
+        name = meta.get("flag", f.name.replace("_", "-"))
+        t = hints[f.name]
+        args = typing.get_args(t)
+        optional = isinstance(t, types.UnionType) and type(None) in args
+        base = next(a for a in args if a is not type(None)) if optional else t
+        default = f.default if f.default is not MISSING else None
+        text = meta["help"]
+        choices = typing.get_args(base) if typing.get_origin(base) is Literal else None
+        if base is bool:
+            if optional:
+                kind, flags = "both", (f"--{name}", f"--no-{name}")
+            elif default is True:
+                kind, flags = "false", (f"--no-{name}",)
+            else:
+                kind, flags = "true", (f"--{name}",)
+        else:
+            kind, flags = "value", (f"--{name}",)
+            if default is not None and not meta.get("required"):
+                text += f" (default {default})"
+        out.append(CliOption(f.name, flags, kind, None if base is bool or choices else base, choices, text, group,
+                             meta.get("metavar"), bool(meta.get("required"))))
+    return out

@@ -5,10 +5,14 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from upathfinder.core.astar import astar_batch
+from upathfinder.core.dijkstra import dijkstra_batch, learned_heuristic
 from upathfinder.dataset import LabelledDataset, val_seed
-from upathfinder.nn.infer import autocast_context
+from upathfinder.nn.device import autocast_context
 from upathfinder.nn.model import UPathNet
 from upathfinder.nn.train_config import TrainConfig
+from upathfinder.scoring import PLAN_KEYS, keep_mask, score
+from upathfinder.tasks import start_candidates
 
 __all__ = ["masked_l2", "cf_loss", "INV_CF_FLOOR", "ASYM_WEIGHT"]
 
@@ -69,10 +73,13 @@ def cf_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, kind: 
     return 0.5 * base + 0.5 * rel
 
 
-
 class _Validator:
-    """Fixed validation set (built once, kept in memory) + planning metric on its first ``eval_tasks``
-    tasks."""
+    """Fixed validation set (built once, kept in memory) + planning metrics on its first ``eval_tasks`` tasks.
+
+    The tasks take their starts by the suites' rule (:func:`upathfinder.tasks.start_candidates`) and are scored
+    by the report's rules (:mod:`upathfinder.scoring`: kept tasks, ratios against A*), with the keys of
+    :data:`~upathfinder.scoring.PLAN_KEYS`.
+    """
 
     def __init__(self, cfg: TrainConfig, device: torch.device):
         self.cfg = cfg
@@ -80,6 +87,7 @@ class _Validator:
         self.channels_last = cfg.resolved_channels_last(device)
         self.n = cfg.val_samples
         self.batches = []
+        self.tasks = None
         if self.n == 0:
             return
         ds = LabelledDataset(cfg.data, cfg.size, cfg.val_samples, val_seed(cfg.seed))
@@ -87,32 +95,24 @@ class _Validator:
         for s in range(0, self.n, bs):
             x, y, m, g, q = ds.get_batch(range(s, min(self.n, s + bs)), with_tasks=True)
             self.batches.append((torch.from_numpy(x), torch.from_numpy(y), torch.from_numpy(m), g, q))
-        self.tasks = None
         k = min(cfg.eval_tasks, self.n)
         if k:
-            try:
-                self.tasks = self._make_tasks(k)
-            except ImportError:  # planner not available in this build: skip the metric
-                self.tasks = None
+            self.tasks = self._make_tasks(k)
 
-    def _make_tasks(self, k: int):
-        from upathfinder.core.astar import astar_batch
-        from upathfinder.core.dijkstra import dijkstra_batch
-
+    def _make_tasks(self, k: int) -> dict:
         grids = np.concatenate([b[3] for b in self.batches])[:k]
         goals = np.concatenate([b[4] for b in self.batches])[:k]
         hstar = dijkstra_batch(grids, goals, diagonal="squeeze")
-        starts = np.empty((k, 2), dtype=np.int64)
+        w = grids.shape[2]
+        starts = goals.copy()  # a walled-in goal keeps start = goal: a trivial task, which the keep rule drops
         for j in range(k):
-            h = hstar[j]
-            ok = np.isfinite(h) & ~grids[j] & (h > 0)
-            vals = h[ok]
-            far = ok & (h >= np.quantile(vals, 0.7))
-            cells = np.argwhere(far)
-            rng = np.random.default_rng(np.random.SeedSequence([val_seed(self.cfg.seed), j, 1]))
-            starts[j] = cells[rng.integers(len(cells))]
+            cells = start_candidates(hstar[j], int(goals[j, 0]) * w + int(goals[j, 1]))
+            if cells.size:
+                rng = np.random.default_rng(np.random.SeedSequence([val_seed(self.cfg.seed), j, 1]))
+                starts[j] = divmod(int(cells[rng.integers(cells.size)]), w)
         base = astar_batch(grids, starts, goals, diagonal="squeeze")
-        return {"grids": grids, "goals": goals, "starts": starts, "base": base, "astar_batch": astar_batch}
+        return {"grids": grids, "goals": goals, "starts": starts, "base": base,
+                "kept": keep_mask(starts, goals, base.cost, base.found)}
 
     @torch.no_grad()
     def __call__(self, model: UPathNet) -> dict:
@@ -146,16 +146,8 @@ class _Validator:
         return out
 
     def _planning(self, cf: np.ndarray) -> dict:
-        from upathfinder.core.grid import octile
-
         t = self.tasks
-        h = np.stack([octile(cf.shape[1:], t["goals"][j]) / np.maximum(cf[j].astype(np.float64), 1e-9)
-                      for j in range(len(cf))])
-        r = t["astar_batch"](t["grids"], t["starts"], t["goals"], heuristics=h, diagonal="squeeze")
-        base = t["base"]
-        ok = r.found & base.found
-        if not ok.any():
-            return {}
-        exp_ratio = float(np.mean(r.expansions[ok] / np.maximum(base.expansions[ok], 1)))
-        cost_ratio = float(np.mean(r.cost[ok] / np.maximum(base.cost[ok], 1e-12)))
-        return {"expansions_ratio": exp_ratio, "cost_ratio": cost_ratio}
+        r = astar_batch(t["grids"], t["starts"], t["goals"], heuristics=learned_heuristic(cf, t["goals"]),
+                        diagonal="squeeze")
+        a = score(r, t["base"], t["kept"])
+        return {k: a[k] for k in PLAN_KEYS}

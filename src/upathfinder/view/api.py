@@ -21,7 +21,7 @@ import numpy as np
 from upathfinder.core.grid import Diagonal, check_cell
 from upathfinder.errors import InputError
 
-__all__ = ["MAX_SIDE", "ViewData", "planner_names", "shipped_weights", "parse_grid", "grid_rows",
+__all__ = ["MAX_SIDE", "ViewData", "planner_names", "planner_menu", "shipped_weights", "parse_grid", "grid_rows",
            "handle_info", "handle_map", "handle_plan", "handle_predict", "handle_truth", "handle_export",
            "check_side"]
 
@@ -46,25 +46,38 @@ def shipped_weights() -> list[str]:
 
 
 def planner_names() -> list[str]:
-    """The planner menu: each form in ``planners.PLANNER_HELP`` (``upath[:WEIGHTS]`` expanded into ``upath`` and
-    ``upath:NAME`` for every shipped file), so planners added there later show up here too.
+    """Every ready-to-run menu name: each kind of ``planners.KINDS`` with its default number and, for kinds that
+    load weights, once per shipped file (so kinds registered later show up here too).
 
     Example:
         >>> names = planner_names()
-        >>> names[0], "wastar:W" in names
-        ('astar', True)
+        >>> names[0], "wastar:2" in names, "bounded:1.05:upath-beta-64" in names
+        ('astar', True, True)
     """
     from upathfinder.nn.weights import list_shipped
-    from upathfinder.planners import PLANNER_HELP
+    from upathfinder.planners import KINDS, PlannerSpec
 
+    shipped = [w["name"] for w in list_shipped()]
     out = []
-    for form in (f.strip() for f in PLANNER_HELP.split("|")):
-        if form.endswith("[:WEIGHTS]"):
-            kind = form[: -len("[:WEIGHTS]")]
-            out += [kind] + [f"{kind}:{w['name']}" for w in list_shipped()]
-        elif form:
-            out.append(form)
+    for k in KINDS.values():
+        number = k.default if k.number else None
+        out += [str(PlannerSpec(k.name, number, w)) for w in [None, *(shipped if k.weights else [])]]
     return out
+
+
+def planner_menu() -> dict:
+    """The viewer's planner menu as data: each kind (whether it takes a number, its default, whether it takes
+    weights, whether it predicts cf) and the shipped weights names a request may choose from.
+
+    Example:
+        >>> menu = planner_menu()
+        >>> [k["kind"] for k in menu["kinds"]][:2], "upath-beta-64" in menu["weights"]
+        (['astar', 'wastar'], True)
+    """
+    from upathfinder.nn.weights import list_shipped
+    from upathfinder.planners import KINDS
+
+    return {"kinds": [k.to_json() for k in KINDS.values()], "weights": [w["name"] for w in list_shipped()]}
 
 
 _KINDS = {str: "a string", int: "an integer", list: "a list"}
@@ -152,15 +165,15 @@ class ViewData:
             if hit is not None:
                 return hit
             planner = get_planner(name)
-            weights = getattr(planner, "weights", None)
-            if weights is None:
+            weights = planner.weights_used()
+            if not weights:
                 return planner, contextlib.nullcontext()
-            if weights not in shipped_weights():
+            allowed = shipped_weights()
+            if any(w not in allowed for w in weights):
                 # get_planner would accept a path here; a request must never choose a file to read.
                 raise InputError(f"planner {name!r}: the viewer loads shipped weights only "
-                                 f"({', '.join(shipped_weights())})")
-            if hasattr(type(planner), "model"):
-                _ = planner.model  # load the network now: no search's time_s includes reading it
+                                 f"({', '.join(allowed)})")
+            planner.warm_up()  # load the network now (a guide's too): no search's time_s includes reading it
             hit = self._planners[name] = (planner, threading.Lock())
             return hit
 
@@ -173,7 +186,8 @@ def handle_info(data: ViewData) -> dict:
     if data.suite is not None:
         suite = {"name": data.suite_name, "tasks": len(data.suite), "shape": list(data.suite.shape),
                  "topology": [str(t) for t in data.suite.topology], "diagonal": data.suite.diagonal}
-    return {"planners": planner_names(), "generators": list(NAMES), "diagonals": [d.value for d in Diagonal],
+    return {"planners": planner_names(), "planner_menu": planner_menu(), "generators": list(NAMES),
+            "diagonals": [d.value for d in Diagonal],
             "maps": [{"name": n, "shape": list(g.shape)} for n, g in data.maps], "suite": suite,
             "max_side": MAX_SIDE}
 

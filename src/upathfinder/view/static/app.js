@@ -310,11 +310,30 @@ function renderPlanners() {
   }));
 }
 
-const PARAM = /^([\w-]+):([A-Z]+)$/;  // a form such as wastar:W takes a parameter
+// The menu is built from the server's planner kinds (/api/info planner_menu): a kind takes a number when
+// `number` is set (its input starts at `default`) and optional weights when `weights` is true.
+function menuKind() {
+  return S.info.planner_menu.kinds.find((k) => k.kind === $("planner-kind").value);
+}
+
+function plannerName() {
+  const k = menuKind();
+  let name = k.kind;
+  if (k.number) name += `:${$("planner-arg").value.trim()}`;
+  if (k.weights && $("planner-weights").value) name += `:${$("planner-weights").value}`;
+  return name;
+}
+
+function showKindInputs() {
+  const k = menuKind();
+  $("planner-arg").hidden = !k.number;
+  $("planner-arg").title = k.number ? `the planner's ${k.number}` : "";
+  if (k.number) $("planner-arg").value = String(k.default);
+  $("planner-weights").hidden = !k.weights;
+}
+
 function addPlanner() {
-  const form = $("planner-kind").value;
-  const m = form.match(PARAM);
-  const name = m ? `${m[1]}:${$("planner-arg").value.trim()}` : form;
+  const name = plannerName();
   if (!S.planners.includes(name)) S.planners.push(name);
   renderPlanners();
 }
@@ -339,8 +358,12 @@ async function init() {
   options($("map-source"), sources);
   options($("gen-name"), info.generators.map((g) => [g, g]));
   options($("diagonal"), info.diagonals.map((d) => [d, d]));
-  options($("planner-kind"), info.planners.map((p) => [p, p]));
-  const learned = info.planners.filter((p) => p.startsWith("upath") || p === "transpath");
+  const menu = info.planner_menu;
+  options($("planner-kind"), menu.kinds.map((k) => [k.kind, k.form]));
+  options($("planner-weights"), [["", "default weights"], ...menu.weights.map((w) => [w, w])]);
+  // the cf layer: kinds that predict cf and take no number, with each shipped weights file where they take one
+  const learned = menu.kinds.filter((k) => k.learned && !k.number)
+    .flatMap((k) => [k.kind, ...(k.weights ? menu.weights.map((w) => `${k.kind}:${w}`) : [])]);
   options($("layer-planner"), learned.map((p) => [p, p]));
   if (info.suite) $("task-index").max = info.suite.tasks - 1;
   if (info.suite) $("task-count").textContent = `of ${info.suite.tasks}`;
@@ -349,7 +372,8 @@ async function init() {
     $("gen-opts").hidden = $("map-source").value !== "generator";
   };
   $("map-source").onchange();
-  $("planner-kind").onchange = () => { $("planner-arg").hidden = !PARAM.test($("planner-kind").value); };
+  $("planner-kind").onchange = showKindInputs;
+  showKindInputs();
   $("load-map").onclick = loadMap;
   $("add-planner").onclick = addPlanner;
   $("run").onclick = run;

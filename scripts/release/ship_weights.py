@@ -1,6 +1,6 @@
 """Copy a training run's best weights into the package as a shipped model, recording where they came from.
 
-Usage: python scripts/ship_weights.py RUN_DIR NAME [--which best|best-plan|last] [--note TEXT]
+Usage: python scripts/release/ship_weights.py RUN_DIR NAME [--which best|best-plan|last] [--note TEXT]
 The sidecar keeps everything training wrote (recipe, samples seen, validation loss, wall time, sha256) and
 gains ``name``, ``shipped_from`` and ``note``; the tensors are copied byte for byte.
 """
@@ -12,7 +12,7 @@ import json
 import shutil
 from pathlib import Path
 
-WEIGHTS = Path(__file__).resolve().parents[1] / "src" / "upathfinder" / "weights"
+WEIGHTS = Path(__file__).resolve().parents[2] / "src" / "upathfinder" / "weights"
 
 
 def main() -> None:

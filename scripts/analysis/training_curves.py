@@ -8,7 +8,7 @@ checkpoint (for docs/models.md).
 
 Usage::
 
-    python scripts/training_curves.py [training/run-a training/run-b ...] [--out docs/img/training_curves.png]
+    python scripts/analysis/training_curves.py [training/run-a training/run-b ...] [--out docs/img/training_curves.png]
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def read_run(run: Path) -> list[dict]:

@@ -8,7 +8,7 @@ checkpoint does not look at these.
 
 Usage::
 
-    python scripts/milestone.py upath training/RUN/best-plan [--per-topology 200] [--json OUT.json]
+    python scripts/analysis/milestone.py upath training/RUN/best-plan [--per-topology 200] [--json OUT.json]
 """
 
 from __future__ import annotations

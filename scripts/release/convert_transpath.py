@@ -3,7 +3,7 @@ format.
 
 Usage::
 
-    python scripts/convert_transpath.py [--src ../shared/data/transpath/cf.pth] [--out
+    python scripts/release/convert_transpath.py [--src ../shared/data/transpath/cf.pth] [--out
     src/upathfinder/weights/transpath-cf]
 
 The state dict is read with ``torch.load(weights_only=True)`` (no unpickling of code), loaded into
@@ -21,7 +21,7 @@ import torch
 from upathfinder.nn.model import ModelConfig, UPathNet, count_parameters
 from upathfinder.nn.weights import save_model
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SRC = ROOT / ".." / "shared" / "data" / "transpath" / "cf.pth"
 OUT = ROOT / "src" / "upathfinder" / "weights" / "transpath-cf"
 COMMIT = "7e471c8981ac96996eb5806083b9539477c631a0"

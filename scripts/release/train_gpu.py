@@ -8,7 +8,7 @@ times forward/backward passes on real batches (up to the first minute), sizes th
 
 Usage::
 
-    python scripts/train_gpu.py --out runs/gpu64 [--minutes 10] [--warm-start transpath --skip-gate] [--resume]
+    python scripts/release/train_gpu.py --out runs/gpu64 [--minutes 10] [--warm-start transpath --skip-gate] [--resume]
 
 The CPU test runs it with ``--device cpu`` at a tiny size (``--size 16 --stages 1 --hidden 32 ...``).
 """

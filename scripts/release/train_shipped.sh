@@ -7,7 +7,7 @@
 # channels_last is off: on this AVX2 CPU (no AVX-512) it measured 2x slower for conv backward.
 # Each run is resumable: rerun this script (or the same command with --resume) after an interruption.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 UP=.venv/bin/upathfinder
 MAIN_BUDGET=${MAIN_BUDGET:-4500}  # v1 measured its step time under load and planned 133 steps
 EQUAL_SAMPLES=${EQUAL_SAMPLES:-2048}

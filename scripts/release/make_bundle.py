@@ -1,8 +1,9 @@
-"""Rebuild the bundled map sources in this folder from the shared extraction (maintainers only).
+"""Rebuild the bundled map sources in ``src/upathfinder/data/`` from the shared extraction (maintainers only).
 
-Not imported at run time. Usage, from the repository root::
+A release tool, not part of the package (the wheel ships the data, not this script). Usage, from the repository
+root::
 
-    python src/upathfinder/data/make_bundle.py /work/shared/data
+    python scripts/release/make_bundle.py /work/shared/data
 
 Each output ``.npz`` holds bit-packed boolean maps (``np.packbits`` along the flattened map, True = obstacle)
 with their shapes, so the package stays small. Only what the UPF topologies need is kept (held-out splits
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
+HERE = Path(__file__).resolve().parents[2] / "src" / "upathfinder" / "data"
 HOUSE_CM_PER_PX = 2  # stored resolution of the HouseExpo plans (source: 1 cm/px)
 
 

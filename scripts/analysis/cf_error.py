@@ -13,7 +13,7 @@ reports' first-N slices).
 
 Usage::
 
-    python scripts/cf_error.py upath training/RUN/best-plan [--per-topology 20] [--first] [--noise 0.005,0.01]
+    python scripts/analysis/cf_error.py upath training/RUN/best-plan [--per-topology 20] [--first] [--noise 0.005,0.01]
 """
 
 from __future__ import annotations

@@ -1,4 +1,8 @@
-"""Per-task ratios against the A* baseline, and their aggregates (the numbers of the paper's Table 1).
+"""Scoring against the A* baseline: the keep rule, per-task ratios, aggregates and the WA*-frontier verdict.
+
+Pure numpy and below the network: the evaluation (:mod:`upathfinder.eval`), the training probe and validation
+(:mod:`upathfinder.nn.probe`, :mod:`upathfinder.nn.validate`) and the benchmarks score with these functions,
+so a training run and the report judge a planner by the same rules.
 
 Rules (exact):
 
@@ -14,16 +18,20 @@ Rules (exact):
   kept tasks), are left out of the cost and expansions means and standard deviations (a path that does not
   exist has no cost ratio), and are reported as ``failures``. When every task failed the means are ``None``.
 - Standard deviations are population ones (``ddof=0``), over the same tasks as the means.
+- The WA* frontier: A* and WA* at :data:`FRONTIER_WEIGHTS`; a planner's point is compared with the curve
+  interpolated linearly at its expansions ratio (:func:`verdict`).
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 
 from upathfinder.tasks import OCTILE_MARGIN
 
-__all__ = ["OPTIMAL_RTOL", "KEEP_SLACK", "METRIC_KEYS", "octile_start", "keep_mask", "task_ratios",
-           "aggregate"]
+__all__ = ["OPTIMAL_RTOL", "KEEP_SLACK", "METRIC_KEYS", "PLAN_KEYS", "FRONTIER_WEIGHTS", "octile_start", "keep_mask",
+           "task_ratios", "aggregate", "score", "frontier_gap", "verdict"]
 
 #: Relative tolerance of "optimal": cost within 1e-6 of the A* cost.
 OPTIMAL_RTOL = 1e-6
@@ -32,6 +40,10 @@ KEEP_SLACK = 1e-9
 #: The keys of one aggregate, in the order they are printed and written.
 METRIC_KEYS = ("n", "optimal_found", "cost_ratio_mean", "cost_ratio_std", "cost_ratio_max", "exp_ratio_mean",
                "exp_ratio_std", "failures")
+#: The keys of an aggregate that a training run logs (validation tasks and the planning probe).
+PLAN_KEYS = ("optimal_found", "cost_ratio_mean", "exp_ratio_mean", "failures", "n")
+#: WA* weights of the frontier curve (with A* at w = 1).
+FRONTIER_WEIGHTS = (1.1, 1.2, 1.3, 1.5, 2.0, 5.0, 10.0)
 
 
 def octile_start(starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
@@ -117,3 +129,74 @@ def aggregate(cost_ratio: np.ndarray, exp_ratio: np.ndarray, optimal: np.ndarray
             "cost_ratio_mean": cm, "cost_ratio_std": cs, "cost_ratio_max": float(cr.max()) if cr.size else None,
             "exp_ratio_mean": em, "exp_ratio_std": es,
             "failures": int(n - np.count_nonzero(found))}
+
+
+def score(run, base, kept: np.ndarray) -> dict:
+    """The aggregate of one run against the baseline over the kept tasks (:func:`task_ratios` + :func:`aggregate`).
+
+    Args:
+        run, base: objects with per-task ``cost``, ``expansions`` and ``found`` arrays (a ``BatchResult``, a
+            ``PlannerRun``), aligned task by task.
+        kept: the tasks that enter the metrics (:func:`keep_mask`).
+
+    Example:
+        >>> from types import SimpleNamespace as R
+        >>> base = R(cost=np.array([10.0, 10.0]), expansions=np.array([100, 100]), found=np.array([True, True]))
+        >>> run = R(cost=np.array([10.0, 11.0]), expansions=np.array([50, 30]), found=np.array([True, True]))
+        >>> score(run, base, np.array([True, True]))["exp_ratio_mean"]
+        0.4
+    """
+    k = np.asarray(kept, bool)
+    found = np.asarray(run.found, bool)
+    cr, er, opt = task_ratios(run.cost, run.expansions, found, base.cost, base.expansions)
+    return aggregate(cr[k], er[k], opt[k], found[k])
+
+
+def frontier_gap(curve: Sequence[tuple[float, float]], x: float) -> float | None:
+    """The y of the piecewise-linear WA* curve at expansions ratio ``x`` (None outside its range).
+
+    Args:
+        curve: ``(expansions ratio, y)`` points of A* and the WA* weights.
+        x: a planner's expansions ratio.
+
+    Example:
+        >>> frontier_gap([(1.0, 1.0), (0.5, 0.4)], 0.75)
+        0.7
+    """
+    pts = sorted(curve)
+    xs = np.array([p[0] for p in pts])
+    ys = np.array([p[1] for p in pts])
+    if x < xs[0] - 1e-12 or x > xs[-1] + 1e-12:
+        return None
+    return float(np.interp(x, xs, ys))
+
+
+def verdict(point: dict, frontier: list[tuple[float, dict]]) -> dict:
+    """Where a planner's (expansions, optimal found, cost) point lies against the WA* curve.
+
+    The one rule of the report's frontier table, the training probe and ``scripts/analysis/milestone.py``.
+
+    Args:
+        point: a planner's aggregate (``exp_ratio_mean``, ``optimal_found``, ``cost_ratio_mean``).
+        frontier: ``(weight, aggregate)`` of A* and the WA* weights.
+
+    Returns:
+        ``{"wastar_optimal_found", "wastar_cost_ratio", "above_optimal", "above_cost", "above"}``; the curve
+        values are None (and ``above`` False) when the expansions ratio is outside the curve's range.
+
+    Example:
+        >>> curve = [(1.0, {"exp_ratio_mean": 1.0, "optimal_found": 1.0, "cost_ratio_mean": 1.0}),
+        ...          (2.0, {"exp_ratio_mean": 0.5, "optimal_found": 0.2, "cost_ratio_mean": 1.1})]
+        >>> verdict({"exp_ratio_mean": 0.75, "optimal_found": 0.9, "cost_ratio_mean": 1.01}, curve)["above"]
+        True
+    """
+    x = point["exp_ratio_mean"]
+    y_opt = frontier_gap([(a["exp_ratio_mean"], a["optimal_found"]) for _, a in frontier], x)
+    y_cost = frontier_gap([(a["exp_ratio_mean"], a["cost_ratio_mean"]) for _, a in frontier], x)
+    if y_opt is None or y_cost is None:
+        return {"wastar_optimal_found": None, "wastar_cost_ratio": None, "above_optimal": False,
+                "above_cost": False, "above": False}
+    ao = point["optimal_found"] > y_opt
+    ac = point["cost_ratio_mean"] < y_cost
+    return {"wastar_optimal_found": y_opt, "wastar_cost_ratio": y_cost, "above_optimal": bool(ao),
+            "above_cost": bool(ac), "above": bool(ao and ac)}

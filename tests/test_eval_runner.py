@@ -1,0 +1,99 @@
+"""One evaluation runner: every planner's own search runs in the worker pool, and planners sharing a heuristic
+share its computation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from upathfinder.core.astar import BatchResult, astar_batch
+from upathfinder.eval.evaluate import Evaluator, evaluate
+from upathfinder.examples import wall_suite
+from upathfinder.planners import LearnedPlanner, Planner, SearchSpec, get_planner
+
+
+@dataclass
+class GreedyPlanner(Planner):
+    """A custom search: WA* with w = 4 inside ``search_batch``, while ``weight`` says 1."""
+
+    def search_batch(self, grids, starts, goals, heuristics, diagonal):
+        return astar_batch(grids, starts, goals, heuristics=heuristics, weight=4.0, diagonal=diagonal)
+
+
+@dataclass
+class FixedSolve(Planner):
+    """A custom ``solve_batch``: A*'s paths, reported with a fixed 7 expansions and 11 generated."""
+
+    def solve_batch(self, grids, starts, goals, diagonal="squeeze", heuristics=None, batch_size=32):
+        r = astar_batch(grids, starts, goals, diagonal=diagonal)
+        n = len(r.cost)
+        return BatchResult(r.cost, np.full(n, 7, np.int64), np.full(n, 11, np.int64), r.found)
+
+
+@dataclass
+class LambdaSearch(Planner):
+    """A custom search holding a lambda: it does not pickle, so the pool runs it in the evaluating process."""
+
+    def __post_init__(self):
+        self.pick = lambda: 3.0
+
+    def search_batch(self, grids, starts, goals, heuristics, diagonal):
+        return astar_batch(grids, starts, goals, heuristics=heuristics, weight=self.pick(), diagonal=diagonal)
+
+
+@pytest.fixture(scope="module")
+def maze():
+    """A suite on which WA* w = 4 and A* differ in expansions (so a runner that ignores the search is caught)."""
+    from upathfinder.suites import build_suite
+
+    return build_suite(["prim_maze", "perlin"], size=32, per_topology=4, seed=3, workers=1, show_progress=False)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_evaluate_agrees_with_solve_batch_for_custom_planners(maze, workers):
+    planners = [GreedyPlanner("greedy"), FixedSolve("fixed"), LambdaSearch("lambda")]
+    res = evaluate(maze, planners, workers=workers, progress=False)
+    base = astar_batch(maze.maps, maze.starts, maze.goals, diagonal=maze.diagonal)
+    for p in planners:
+        direct = p.solve_batch(maze.maps, maze.starts, maze.goals, maze.diagonal)
+        run = res.runs[p.name]
+        assert np.array_equal(run.expansions, direct.expansions), p.name
+        assert np.array_equal(run.generated, direct.generated), p.name
+        assert np.allclose(run.cost, direct.cost, rtol=0, atol=1e-9), p.name
+    # the searches really differ from A* here, so agreeing with solve_batch is not agreeing with A*
+    assert not np.array_equal(res.runs["greedy"].expansions, base.expansions)
+    assert set(res.runs["fixed"].expansions.tolist()) == {7}
+    assert res.runs["fixed"].predict_s == 0.0  # its own solve_batch: all of it is search time
+
+
+def test_search_specs():
+    assert GreedyPlanner("g").search_spec().kind == "planner"
+    assert FixedSolve("f").search_spec().kind == "solve" and FixedSolve("f").heuristic_key() is None
+    assert get_planner("wastar:3").search_spec() == SearchSpec("astar", weight=3.0)
+    assert get_planner("bounded:1.2").search_spec() == SearchSpec("bounded", bound=1.2)
+    assert get_planner("focal-h:1.2").search_spec() == SearchSpec("focal", bound=1.2, key="h")
+    with pytest.raises(ValueError, match="unknown search kind"):
+        SearchSpec("dfs").run(np.zeros((1, 2, 2), bool), np.zeros((1, 2), int), np.ones((1, 2), int), None, "squeeze")
+
+
+def test_planners_sharing_a_model_share_one_prediction(monkeypatch):
+    """``upath``, ``bounded:B`` and ``focal:B`` of one model: one network call per block (plus the warm-up)."""
+    calls = []
+
+    def fake_predict(self, grids, goals, batch_size=32):
+        calls.append(self.weights)
+        return np.ones(grids.shape, np.float32)  # cf = 1: h = h_oct
+
+    monkeypatch.setattr(LearnedPlanner, "predict", fake_predict)
+    s = wall_suite()
+    ps = [get_planner(n) for n in ["upath", "bounded:1.5", "focal:2", "upath:transpath", "astar"]]
+    with Evaluator(s, workers=1, show_progress=False) as ev:
+        runs = ev.run_many(ps)
+    assert list(runs) == [p.name for p in ps]
+    assert sorted(calls) == ["transpath", "transpath", "upath", "upath"]  # per model: warm-up + one block
+    base = runs["astar"]
+    for name in ["upath", "bounded:1.5", "focal:2", "upath:transpath"]:  # cf = 1 is octile A*: same paths
+        assert np.allclose(runs[name].cost, base.cost) and runs[name].found.all()
+    assert runs["upath"].predict_s == runs["bounded:1.5"].predict_s == runs["focal:2"].predict_s
