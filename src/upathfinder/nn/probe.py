@@ -2,10 +2,11 @@
 
 The loss and planning quality disagree at small budgets (measured: validation loss falling while the share of
 optimal paths swung by 10-20 points), so a run is judged the way the report judges a planner: A* with
-h = h_oct / max(cf, 1e-9) against the A* baseline on the same tasks, and against the WA* frontier (w = 1.1 ... 10)
-interpolated at the model's expansions ratio. The baseline and the frontier are computed once per run, for the
-whole slice and for each topology of it (``per_topology``: each topology against its own WA* curve), so a change
-of the training data shows where it helps and where it hurts.
+h = h_oct / clip(cf, 1e-9, 1) (:func:`~upathfinder.core.dijkstra.learned_heuristic`) against the A* baseline on
+the same tasks, and against the WA* frontier (w = 1.1 ... 10) interpolated at the model's expansions ratio, by
+the rules of :mod:`upathfinder.scoring`. The baseline and the frontier are computed once per run, for the whole
+slice and for each topology of it (``per_topology``: each topology against its own WA* curve), so a change of
+the training data shows where it helps and where it hurts.
 
 Example:
     >>> from upathfinder.io.suite import Suite
@@ -25,10 +26,10 @@ import sys
 import numpy as np
 
 from upathfinder.core.astar import astar_batch
-from upathfinder.eval.labels import FRONTIER_WEIGHTS, verdict
-from upathfinder.eval.metrics import aggregate, keep_mask, task_ratios
+from upathfinder.core.dijkstra import learned_heuristic
 from upathfinder.io.suite import Suite
-from upathfinder.planners import octile_batch
+from upathfinder.scoring import FRONTIER_WEIGHTS, PLAN_KEYS, keep_mask, score, verdict
+from upathfinder.suites import resolve_suite
 
 __all__ = ["PlanningProbe", "verdict", "make_probe", "run_probe", "probe_score"]
 
@@ -46,7 +47,6 @@ class PlanningProbe:
         s = suite
         self.base = astar_batch(s.maps, s.starts, s.goals, diagonal=s.diagonal)
         self.kept = keep_mask(s.starts, s.goals, self.base.cost, self.base.found)
-        self.octile = octile_batch(s.maps.shape[1:], s.goals)
         self.topology_masks = {t: s.topology == t for t in s.topologies}
         runs = [(1.0, self.base)] + [
             (float(w), astar_batch(s.maps, s.starts, s.goals, weight=float(w), diagonal=s.diagonal))
@@ -56,14 +56,11 @@ class PlanningProbe:
                                    for t, m in self.topology_masks.items()}
 
     def _score(self, r, select: np.ndarray | None = None) -> dict:
-        cr, er, opt = task_ratios(r.cost, r.expansions, r.found, self.base.cost, self.base.expansions)
-        k = self.kept if select is None else self.kept & select
-        return aggregate(cr[k], er[k], opt[k], r.found[k])
+        return score(r, self.base, self.kept if select is None else self.kept & select)
 
     @staticmethod
     def _point(a: dict, frontier: list[tuple[float, dict]]) -> dict:
-        out = {"optimal_found": a["optimal_found"], "cost_ratio_mean": a["cost_ratio_mean"],
-               "exp_ratio_mean": a["exp_ratio_mean"], "failures": a["failures"], "n": a["n"]}
+        out = {k: a[k] for k in PLAN_KEYS}
         if not a["n"] or a["exp_ratio_mean"] is None:  # a topology whose tasks were all dropped or failed
             out.update({"wastar_optimal_found": None, "wastar_cost_ratio": None, "above_optimal": False,
                         "above_cost": False, "above": False})
@@ -73,8 +70,8 @@ class PlanningProbe:
 
     def __call__(self, cf: np.ndarray) -> dict:
         """Metrics of A* guided by ``cf`` (N, H, W), aligned with the suite's tasks, and the frontier verdict."""
-        h = self.octile / np.maximum(np.asarray(cf, dtype=np.float64), 1e-9)
         s = self.suite
+        h = learned_heuristic(np.asarray(cf), s.goals)
         r = astar_batch(s.maps, s.starts, s.goals, heuristics=h, diagonal=s.diagonal)
         out = self._point(self._score(r), self.frontier)
         out["per_topology"] = {t: self._point(self._score(r, m), self.topology_frontiers[t])
@@ -86,8 +83,6 @@ def make_probe(cfg):
     """The :class:`PlanningProbe` of a run's ``probe_suite`` (None when off)."""
     if not cfg.probe_suite:
         return None
-    from upathfinder.eval.evaluate import resolve_suite
-
     suite, _ = resolve_suite(cfg.probe_suite)
     suite = suite.select(per_topology=cfg.probe_per_topology, from_end=cfg.probe_tasks == "last")
     if suite.maps.shape[1:] != (cfg.size, cfg.size):

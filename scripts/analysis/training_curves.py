@@ -11,8 +11,8 @@ its best-ranked checkpoint.
 
 Usage::
 
-    python scripts/training_curves.py [training/run-a training/run-b ...] [--out docs/img/training_curves.png]
-        [--per-topology docs/img/training_topologies.png]
+    python scripts/analysis/training_curves.py [training/run-a training/run-b ...]
+        [--out docs/img/training_curves.png] [--per-topology docs/img/training_topologies.png]
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def read_run(run: Path) -> list[dict]:
