@@ -23,7 +23,7 @@ LAYERS = (
     ("core",),
     ("io",),
     ("maps",),
-    ("tasks",),
+    ("tasks", "mapsource"),
     ("scoring", "suites", "dataset", "examples", "viz"),
     ("nn",),
     ("planners",),
