@@ -15,6 +15,7 @@ of every UPF-64 topology against fp32 torch (the rule for ``auto``: within 0.5 p
 Usage::
 
     python benchmarks/bench_infer.py [--weights upath] [--rounds 3] [--threads 1,2] [--accuracy-per-topology 20]
+    python benchmarks/bench_infer.py --arch-compare --threads 1 [--rounds 9]   # shipped default vs compact net
 
 Numbers depend on what else runs on the machine: the load average is recorded next to the tables.
 """
@@ -56,12 +57,11 @@ def _tasks(n: int, size: int, seed: int = 0):
 
 
 def flops_per_sample(model, size: int) -> float:
-    """FLOPs of one forward pass on one ``size`` x ``size`` map (torch's counter; 1 multiply-add = 2)."""
-    from torch.utils.flop_counter import FlopCounterMode
+    """FLOPs of one forward pass on one ``size`` x ``size`` map (torch's counter plus the CPU attention kernel;
+    1 multiply-add = 2)."""
+    from upathfinder.nn.flops import count_flops
 
-    with FlopCounterMode(display=False) as fc, torch.inference_mode():
-        model(torch.zeros(1, model.config.in_channels, size, size))
-    return float(fc.get_total_flops())
+    return float(count_flops(model, (1, model.config.in_channels, size, size)))
 
 
 def peak_gflops(dtype: torch.dtype, n: int = 1024, reps: int = 5) -> float:
@@ -150,6 +150,51 @@ def time_train(seconds: float, bf16: bool, channels_last: bool, batch: int = 64)
     return batch / statistics.median(ts[1:] if len(ts) > 1 else ts), len(ts)
 
 
+def arch_compare(compact_weights: str | None, backends: list[str], threads: int, rounds: int, batch: int = 32,
+                 size: int = 64) -> list[str]:
+    """ms/sample of the shipped default (TransPath net) and the compact net, interleaved round by round.
+
+    Without ``compact_weights`` the compact net is freshly initialised (seed 0): its speed does not depend on
+    the weights' values. Returns the Markdown lines of the comparison.
+    """
+    from upathfinder.nn.infer import predict_cf
+    from upathfinder.nn.model import ModelConfig, count_parameters
+    from upathfinder.nn.nets import build_model
+    from upathfinder.nn.weights import load_model
+
+    torch.set_num_threads(threads)
+    torch.manual_seed(0)
+    compact = load_model(compact_weights) if compact_weights else build_model(
+        ModelConfig(arch="compact", skips=True)).eval()
+    models = {"TransPath net (`upath`, the shipped default)": load_model("upath"),
+              "compact net (" + (f"`{compact_weights}`" if compact_weights else "untrained, seed 0") + ")": compact}
+    g, q = _tasks(batch, size, seed=size)
+    for m in models.values():
+        for b in backends:  # untimed: ONNX export / session, oneDNN primitives for this shape
+            predict_cf(m, g[:batch], q[:batch], batch_size=batch, backend=b)
+    per = {name: {b: [] for b in backends} for name in models}
+    rng = np.random.default_rng(0)
+    for r in range(rounds):
+        for name in rng.permutation(list(models)):
+            for b, ms in time_round(models[name], g, q, batch, backends).items():
+                per[name][b].append(ms)
+        print(f"round {r + 1}/{rounds}: " + "  ".join(f"{n[:12]} {b} {v[b][-1]:.2f}" for n, v in per.items()
+                                                     for b in backends) + f"  (load {load_average()})", flush=True)
+    base = next(iter(models))
+    out = ["| network | parameters | GFLOP / sample | " + " | ".join(f"{b} ms/sample" for b in backends) + " | "
+           + " | ".join(f"{b} speed-up" for b in backends) + " |",
+           "| --- | ---: | ---: | " + " | ".join("---:" for _ in backends * 2) + " |"]
+    for name, m in models.items():
+        ups = []
+        for b in backends:
+            ratios = [x / y for x, y in zip(per[base][b], per[name][b], strict=True)]
+            ups.append("1.00x" if name == base else f"{statistics.median(ratios):.2f}x")
+        out.append(f"| {name} | {count_parameters(m):,} | {flops_per_sample(m, size) / 1e9:.3f} | "
+                   + " | ".join(f"{statistics.median(per[name][b]):.2f}" for b in backends) + " | "
+                   + " | ".join(ups) + " |")
+    return out
+
+
 def accuracy(weights: str, backends: list[str], per_topology: int) -> dict[str, dict]:
     """Planning metrics (in % of A*) of ``upath:weights`` per backend on the first tasks of each topology."""
     from upathfinder.eval.evaluate import evaluate
@@ -177,6 +222,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--train-seconds", type=float, default=0.0,
                     help="also time CPU training steps for about this long per setting (default 0: skip)")
     ap.add_argument("--section", default=None, help="section of docs/benchmarks.md (default infer-<cpu kind>)")
+    ap.add_argument("--arch-compare", action="store_true",
+                    help="only the shipped default vs the compact net, batch 32, 64x64, at the first --threads "
+                         "count, interleaved; writes the infer-compact section")
+    ap.add_argument("--compact-weights", default=None,
+                    help="compact weights for --arch-compare (default: an untrained compact net, same speed)")
     ap.add_argument("--no-write", action="store_true", help="print only")
     a = ap.parse_args(argv)
     from upathfinder.nn.backends import cpu_kind, onnxruntime_available
@@ -190,6 +240,22 @@ def main(argv: list[str] | None = None) -> int:
     backends = ["torch"] + (["torch-bf16"] if cpu_has_native_bf16() else []) \
         + (["onnxruntime"] if onnxruntime_available() else [])
     weights = a.weights or ["upath"]
+    if a.arch_compare:
+        load0 = load_average()
+        rows = arch_compare(a.compact_weights, backends, threads[0], a.rounds)
+        text = "\n".join(["## Inference: compact net vs the TransPath net (`benchmarks/bench_infer.py "
+                          "--arch-compare`)", "",
+                          f"Date {dt.date.today().isoformat()}; machine: {machine()}; CPU kind `{cpu_kind()}` "
+                          f"(flags: {_flags()}); torch {torch.__version__}; {threads[0]} thread; `predict_cf` on "
+                          f"32 beta-figures 64x64 maps in one call; {a.rounds} rounds, the two networks in a "
+                          f"random order each round, every backend once per network and round (warm-up untimed); "
+                          f"median ms/sample; speed-up = median over rounds of the TransPath net's time / this "
+                          f"one's in the same round. Load average {load0} -> {load_average()}.", "", *rows])
+        print(text)
+        if not a.no_write:
+            write_section("infer-compact", demote(text))
+            print("wrote the infer-compact section of docs/benchmarks.md")
+        return 0
     paper = ModelConfig(skips=True).to_dict()  # the UPath paper network: TransPath's backbone + long skips
     load0, t_start = load_average(), time.perf_counter()
     lines = [f"## Inference backends: `predict_cf` on {cpu_kind()} CPUs", "",

@@ -92,7 +92,8 @@ class _Setting:
 
     def run(self, steps: int) -> None:
         torch.set_num_threads(self.kw["threads"])
-        self.step()  # warm-up (first-touch, oneDNN primitive creation, compile)
+        if not self.samples:
+            self.step()  # warm-up, once (first-touch, oneDNN primitive creation, compile)
         t0 = time.perf_counter()
         for _ in range(steps):
             self.step()
@@ -127,8 +128,8 @@ def _arch_compare(a: argparse.Namespace, prec: str) -> int:
              f"masked L2, labels built inline (as `upathfinder train` on a CPU). Load average {load0} at the start, "
              f"{load1} at the end (the benchmark alone keeps about 1 busy: more means other jobs shared the CPU, "
              f"and then only the ratio compares). {a.rounds} interleaved rounds (TransPath {steps[0]} timed steps, "
-             f"compact {steps[1]}, after an untimed step each); median over rounds, ratio = median of the per-round "
-             f"ratios.", "",
+             f"compact {steps[1]}; one untimed warm-up step per network before the first round); median over "
+             f"rounds, ratio = median of the per-round ratios.", "",
              "| network | parameters | forward GFLOP / 64x64 sample | training step GFLOP / sample | samples/s | "
              "ratio |", "|---|---|---|---|---|---|"]
     for s in settings:
