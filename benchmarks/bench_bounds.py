@@ -48,6 +48,7 @@ def main() -> None:
     s, where = resolve_suite(args.suite, args.per_topology)
     maps, starts, goals, diag = s.maps, s.starts, s.goals, s.diagonal
     guide = LearnedPlanner(f"upath:{args.weights}", weights=args.weights)
+    guide.warm_up(diag)  # weights, backend, kernels: never inside the prediction time
     t0 = time.perf_counter()
     h = guide.heuristics(maps, goals, diag, 32)
     predict_s = time.perf_counter() - t0

@@ -90,7 +90,7 @@ def test_plan_gives_the_numbers_of_plan_json(world, capsys, planner, diagonal):
                  "--planner", planner, "--diagonal", diagonal, "--json"]) == 0
     cli = json.loads(capsys.readouterr().out)
     assert cli["found"] and cli["expansions"] > 50  # a real search, not a trivial one
-    timing = ("predict_s", "search_s")  # wall times: measured twice, never equal
+    timing = ("predict_s", "search_s", "compile_s")  # wall times: measured twice, never equal
     assert {k: got[k] for k in cli if k not in timing} == {k: v for k, v in cli.items() if k not in timing}
     assert all(got[k] >= 0 for k in timing)
     assert got["planner"] == planner and got["time_s"] > 0 and got["ordered"] is True

@@ -47,6 +47,7 @@ class Planner:
     name: str
     weight: float = 1.0
     learned: bool = field(default=False, init=False)
+    _warm: bool = field(default=False, init=False, repr=False, compare=False)
 
     def heuristics(self, grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | str,
                    batch_size: int = 32) -> np.ndarray | None:
@@ -100,7 +101,8 @@ class Planner:
         """``plan`` plus its two phases' wall times: ``(result, predict_s, search_s)``.
 
         ``predict_s`` is the heuristic phase (the network for learned planners, h* for ``oracle``, ~0 for
-        octile); loading a model is not in it (``warm_up`` runs before the clock starts).
+        octile); loading a model, building the backend and loading the compiled kernels are not in them
+        (:meth:`warm_up` runs before the clock starts).
 
         Example:
             >>> import numpy as np
@@ -110,15 +112,48 @@ class Planner:
         """
         grid = check_grid(grid)
         check_cell(grid, start, "start")  # before the heuristic: a bad start must not cost a network call
-        self.warm_up()
+        self.warm_up(diagonal)
         t0 = time.perf_counter()
         prepared = self.prepare(grid, goal, diagonal)
         t1 = time.perf_counter()
         r = prepared.plan(start)
         return r, t1 - t0, time.perf_counter() - t1
 
-    def warm_up(self) -> None:
-        """Load whatever the planner needs before its first prediction (weights); nothing for octile planners."""
+    def warm_up(self, diagonal: Diagonal | str = Diagonal.SQUEEZE) -> float:
+        """Do, untimed, what a first call would otherwise pay inside its timings; return the seconds it took.
+
+        Loads the weights (learned planners), builds the inference backend and loads the compiled search
+        kernels (numba's on-disk cache, or compiles them on a machine without one) by planning once on a tiny
+        empty map: every timed ``prepare`` / ``plan`` after it measures the work only. ``plan_timed`` calls it;
+        ``upathfinder plan --json`` and the viewer report its time as ``compile_s``. Once per planner: a second
+        call returns 0.0 at once (the kernels and the backend stay loaded for the process).
+
+        Example:
+            >>> p = get_planner("astar")
+            >>> p.warm_up() >= 0.0, p.warm_up()
+            (True, 0.0)
+        """
+        if self._warm:
+            return 0.0
+        t0 = time.perf_counter()
+        self._load()
+        side = self._warm_side()
+        tiny = np.zeros((side, side), dtype=bool)
+        goal = (side - 1, side - 1)
+        self.search(tiny, (0, 0), goal, self._warm_heuristic(tiny, goal, diagonal), diagonal)
+        self._warm = True
+        return time.perf_counter() - t0
+
+    def _warm_heuristic(self, grid: np.ndarray, goal: tuple[int, int], diagonal: Diagonal | str):
+        """The heuristic :meth:`warm_up` searches with: this planner's own (the network's, h*'s)."""
+        return self.prepare(grid, goal, diagonal).heuristic
+
+    def _load(self) -> None:
+        """Load what the heuristic needs (weights); nothing for octile planners."""
+
+    def _warm_side(self) -> int:
+        """Side of the empty map :meth:`warm_up` plans on: the smallest one the heuristic accepts."""
+        return 4
 
     def plan_many(self, grid: np.ndarray, goal: Sequence[int], starts: Sequence[Sequence[int]],
                   diagonal: Diagonal | str = Diagonal.SQUEEZE) -> list[SearchResult]:
@@ -204,6 +239,11 @@ class HeuristicPlanner(Planner):
                                  f"(N, H, W), got {type(h).__name__} {shape}")
             self.heuristic = check_heuristic(h, shape, f"HeuristicPlanner {self.name!r}: heuristic")
 
+    def _warm_heuristic(self, grid, goal, diagonal):
+        # Not the user's array (sized for their map) nor their function (their first call is theirs to time):
+        # any array warms the same compiled search.
+        return octile_batch(grid.shape, np.array([goal]))[0]
+
     def heuristics(self, grids, goals, diagonal, batch_size=32):
         if self.fn is not None:
             return np.asarray(self.fn(grids, goals, str(Diagonal.parse(diagonal).value)), dtype=np.float64)
@@ -229,9 +269,11 @@ class LearnedPlanner(Planner):
     def __post_init__(self):
         self.learned = True
 
-    def warm_up(self) -> None:
-        """Load the weights now (so that the first ``plan_timed`` measures prediction, not loading)."""
+    def _load(self) -> None:
         _ = self.model
+
+    def _warm_side(self) -> int:
+        return 2 ** int(self.model.config.stages)
 
     @property
     def model(self):
@@ -271,8 +313,11 @@ class GuidedPlanner(Planner):
         self.bound = check_bound(self.bound)
         self.learned = bool(self.guide.learned)
 
-    def warm_up(self) -> None:
-        self.guide.warm_up()
+    def _load(self) -> None:
+        self.guide._load()
+
+    def _warm_side(self) -> int:
+        return self.guide._warm_side()
 
     def heuristics(self, grids, goals, diagonal, batch_size=32):
         g3 = grids if grids.ndim == 3 else grids[None]

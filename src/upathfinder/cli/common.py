@@ -16,8 +16,8 @@ from pathlib import Path
 from upathfinder.core.grid import Diagonal
 from upathfinder.errors import InputError
 
-__all__ = ["cell", "add_diagonal", "add_backend", "BACKEND_CHOICES", "output_file", "output_dir",
-           "input_file", "input_dir", "suite_arg", "at_least", "describe_os_error"]
+__all__ = ["cell", "add_diagonal", "add_backend", "add_threads", "apply_threads", "BACKEND_CHOICES", "output_file",
+           "output_dir", "input_file", "input_dir", "suite_arg", "at_least", "describe_os_error"]
 
 # Same names as upathfinder.nn.backends.BACKENDS (a test checks): spelled out here because importing nn loads
 # torch, and `upathfinder --help` must stay instant.
@@ -211,6 +211,40 @@ def describe_os_error(e: OSError) -> str:
 
 
 def add_backend(p: argparse.ArgumentParser) -> None:
+    """Add ``--backend`` (and ``--threads``: every command that picks a backend runs the network)."""
     p.add_argument("--backend", choices=BACKEND_CHOICES, default="auto",
                    help="network inference backend (default auto: the fastest one measured accurate on this CPU "
                         "kind; torch = fp32 eager; torch-bf16 = bf16 autocast; onnxruntime = the exported graph)")
+    add_threads(p)
+
+
+def add_threads(p: argparse.ArgumentParser) -> None:
+    """Add ``--threads N``: the network's intra-op threads (the main module applies it, :func:`apply_threads`)."""
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="CPU threads of the network (default: $UPATHFINDER_THREADS, else $OMP_NUM_THREADS, else "
+                        "the usable CPUs less those other work keeps busy, at least 1)")
+    p.set_defaults(network_threads=True)
+
+
+def apply_threads(args: argparse.Namespace) -> None:
+    """Fix the network's threads from ``--threads`` before any work (:func:`upathfinder.cpus.fix_threads`: the
+    network, configured lazily on its first use, and any child process take it); applied at once when the
+    network's thread setting is already loaded (a second command in one process).
+
+    Example:
+        >>> apply_threads(argparse.Namespace(network_threads=True, threads=0))
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: --threads must be >= 1, got 0
+    """
+    import sys
+
+    from upathfinder.cpus import fix_threads
+
+    if not getattr(args, "network_threads", False) or args.threads is None:
+        return
+    at_least(args.threads, "--threads")
+    fix_threads(int(args.threads))
+    loaded = sys.modules.get("upathfinder.nn.threads")
+    if loaded is not None:
+        loaded.configure_threads(int(args.threads))

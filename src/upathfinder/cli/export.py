@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 
+from upathfinder.cli.common import add_threads
+
 __all__ = ["register", "run"]
 
 
@@ -24,12 +26,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="map side used to trace (default 64; the graph takes any multiple of 2**stages)")
     p.add_argument("--check", action="store_true",
                    help="after writing, run onnxruntime on random maps and compare with torch")
+    add_threads(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from upathfinder.nn.export import export_onnx, read_sidecar
+    from upathfinder.nn.threads import configure_threads
 
+    configure_threads()  # the trace and --check run the network: same thread rule as every other command
     path = export_onnx(args.weights, args.onnx, size=args.size)
     side = read_sidecar(path)
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB) and {path.with_suffix('.json')}: "

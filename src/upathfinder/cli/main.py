@@ -13,7 +13,7 @@ import importlib
 import os
 import sys
 
-from upathfinder.cli.common import describe_os_error
+from upathfinder.cli.common import apply_threads, describe_os_error
 from upathfinder.errors import UPathError
 from upathfinder.procs import Terminated, terminate_on_signals
 
@@ -61,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         with terminate_on_signals():
+            apply_threads(args)
             code = int(args.func(args) or 0)
             sys.stdout.flush()  # a closed pipe shows up here, inside the handlers, not at interpreter exit
         return code

@@ -20,9 +20,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "cost, path length, expansions, generated, and the wall time of the "
                                    "prediction (heuristic) and search phases. --json prints one object with "
                                    "the keys planner, found, cost (null when not found), expansions, "
-                                   "generated, predict_s, search_s, path ([[row, col], ...]). Loading "
-                                   "weights is not timed. With --starts, every start of the file is solved "
-                                   "to the goal with one heuristic computation (--json: a list).")
+                                   "generated, predict_s, search_s, compile_s, path ([[row, col], ...]). "
+                                   "predict_s and search_s are the work only: loading the weights, the "
+                                   "compiled search kernels and the inference backend happens before, in an "
+                                   "untimed warm-up whose wall time is compile_s. With --starts, every start "
+                                   "of the file is solved to the goal with one heuristic computation (--json: a list).")
     p.add_argument("map", help="Moving AI .map file")
     starts = p.add_mutually_exclusive_group(required=True)
     starts.add_argument("--start", type=cell, help="start cell ROW,COL")
@@ -98,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{args.planner}: {len(starts)} starts to {args.goal[0]},{args.goal[1]}, one heuristic computation, "
               f"{sum(r.found for r in results)} found")
         return 0
+    compile_s = planner.warm_up(args.diagonal)  # untimed: kernels, weights, backend (reported on its own)
     result, predict_s, search_s = planner.plan_timed(grid, args.start, args.goal, diagonal=args.diagonal)
     if args.png:
         from upathfinder.viz import save_search_png
@@ -105,10 +108,11 @@ def run(args: argparse.Namespace) -> int:
         save_search_png(args.png, grid, result, args.start, args.goal,
                         title=f"{args.planner}: cost {result.cost:.3f}, {result.expansions} expansions")
     if args.json:
-        json.dump(result.to_json(args.planner, predict_s, search_s), sys.stdout)
+        json.dump(result.to_json(args.planner, predict_s, search_s, compile_s), sys.stdout)
         sys.stdout.write("\n")
         return 0
-    timing = f"predict {predict_s:.3f} s, search {search_s:.3f} s"
+    timing = (f"predict {1e3 * predict_s:.3f} ms, search {1e3 * search_s:.3f} ms "
+              f"(untimed warm-up before them: {1e3 * compile_s:.0f} ms)")
     if result.found:
         print(f"{args.planner}: found, cost {result.cost:.6f}, {len(result.path)} cells, "
               f"{result.expansions} expansions, {result.generated} generated; {timing}")

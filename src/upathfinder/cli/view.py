@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from upathfinder.cli.common import add_threads
+
 __all__ = ["register", "run", "load_data"]
 
 
@@ -18,6 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
     p.add_argument("--port", type=int, default=8765, help="port (default 8765; 0 picks a free one)")
     p.add_argument("--log", action="store_true", help="print one line per request")
+    add_threads(p)
     p.set_defaults(func=run)
 
 

@@ -33,18 +33,20 @@ class SearchResult:
     order: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def to_json(self, planner: str | None = None, predict_s: float | None = None,
-                search_s: float | None = None) -> dict:
+                search_s: float | None = None, compile_s: float | None = None) -> dict:
         """The ``upathfinder plan --json`` object.
 
         Keys: ``planner`` (the name as given, e.g. ``"upath"``; None when not given), ``found``, ``cost``
         (None when not found), ``expansions``, ``generated``, ``predict_s`` / ``search_s`` (wall seconds of the
-        heuristic and search phases; None when not measured), ``path`` ([[row, col], ...] start to goal).
+        heuristic and search phases; None when not measured), ``compile_s`` (wall seconds of the untimed
+        warm-up before them: loading the compiled kernels, the weights, the inference backend; None when not
+        measured), ``path`` ([[row, col], ...] start to goal).
 
         Example:
             >>> import numpy as np
             >>> r = SearchResult(True, 1.0, [(0, 0), (0, 1)], 1, 2, np.zeros((1, 2), bool))
-            >>> sorted(r.to_json("astar", 0.0, 1e-5))
-            ['cost', 'expansions', 'found', 'generated', 'path', 'planner', 'predict_s', 'search_s']
+            >>> sorted(r.to_json("astar", 0.0, 1e-5, 0.3))
+            ['compile_s', 'cost', 'expansions', 'found', 'generated', 'path', 'planner', 'predict_s', 'search_s']
         """
         return {
             "planner": planner,
@@ -54,5 +56,6 @@ class SearchResult:
             "generated": self.generated,
             "predict_s": None if predict_s is None else float(predict_s),
             "search_s": None if search_s is None else float(search_s),
+            "compile_s": None if compile_s is None else float(compile_s),
             "path": [[int(r), int(c)] for r, c in self.path],
         }

@@ -19,6 +19,7 @@ from concurrent.futures.process import BrokenProcessPool
 import numpy as np
 
 from upathfinder.core.astar import astar_batch
+from upathfinder.cpus import usable_cpus
 from upathfinder.io.suite import Suite
 from upathfinder.procs import scratch_dir, stop_pool, worker_died, worker_init
 
@@ -26,17 +27,18 @@ __all__ = ["default_workers", "SearchPool"]
 
 
 def default_workers() -> int:
-    """Worker processes used when none are given: every core this process may run on.
+    """Worker processes used when none are given: every CPU this process may use (its affinity mask, capped by
+    its cgroup's CPU quota: ``upathfinder.cpus.usable_cpus``).
+
+    The workers never run at the same time as the network: ``Evaluator.run`` predicts a block, then hands it to
+    the workers and waits, so each phase gets the usable CPUs (search: these workers; prediction: the
+    network's threads, ``upathfinder.nn.threads``) and the two never oversubscribe each other.
 
     Example:
         >>> default_workers() >= 1
         True
     """
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # macOS, Windows
-        return max(1, os.cpu_count() or 1)
-
+    return usable_cpus()
 
 
 # ----------------------------------------------------------------------------------------------- workers

@@ -143,15 +143,16 @@ def _backend_label(planner: LearnedPlanner, device: str) -> str:
 
 
 def _machine_label() -> str:
-    """CPU model, usable cores and torch threads: what the prediction times depend on."""
-    import torch
-
+    """CPU model, usable cores and torch threads (and what chose them): what the prediction times depend on."""
+    from upathfinder.cpus import load_average
     from upathfinder.eval.results import machine_info
     from upathfinder.nn.backends import cpu_kind
+    from upathfinder.nn.threads import describe_threads
 
     m = machine_info()
-    return (f"{m['cpu']} ({cpu_kind()} CPU kind), {m['usable_cores']} usable core(s), "
-            f"{torch.get_num_threads()} torch thread(s)")
+    load = load_average()
+    return (f"{m['cpu']} ({cpu_kind()} CPU kind), {m['usable_cores']} usable core(s), {describe_threads()}"
+            + ("" if load is None else f", load average {load:.2f}"))
 
 
 def _runtime_text(timing: dict) -> list[str]:

@@ -32,6 +32,7 @@ import numpy as np
 import torch
 
 from upathfinder.errors import InputError
+from upathfinder.nn.threads import configure_threads
 
 __all__ = ["BACKENDS", "AUTO_BY_CPU", "cpu_kind", "resolve_backend", "get_runner", "onnxruntime_available",
            "describe_backend", "onnx_model_bytes"]
@@ -288,6 +289,7 @@ def get_runner(model, backend: str = "auto", device: str | torch.device = "cpu")
 
     dev = resolve_device(device)
     name = resolve_backend(backend, dev)
+    configure_threads()  # once per process, before the first inference (upathfinder.cpus has the rule)
     if name != "onnxruntime":
         return _torch_runner(model, dev, name == "torch-bf16")
     threads = torch.get_num_threads()

@@ -33,6 +33,7 @@ from torch import nn
 
 from upathfinder.errors import InputError
 from upathfinder.io.atomic import atomic_write_bytes, atomic_write_text
+from upathfinder.nn.threads import configure_threads
 
 __all__ = ["export_onnx", "onnx_bytes", "graph_model", "read_sidecar", "check_onnx", "random_maps", "OPSET",
            "SIDECAR_FORMAT"]
@@ -245,6 +246,7 @@ def check_onnx(path: str | os.PathLike, model, size: int = 64, n: int = 3, seed:
     x = random_maps(n, size, seed)
     so = ort.SessionOptions()
     so.log_severity_level = 3
+    so.intra_op_num_threads = configure_threads()
     sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
     y = sess.run(["cf"], {"map": x})[0]
     with torch.inference_mode():

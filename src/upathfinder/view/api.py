@@ -159,8 +159,6 @@ class ViewData:
                 # get_planner would accept a path here; a request must never choose a file to read.
                 raise InputError(f"planner {name!r}: the viewer loads shipped weights only "
                                  f"({', '.join(shipped_weights())})")
-            if hasattr(type(planner), "model"):
-                _ = planner.model  # load the network now: no search's time_s includes reading it
             hit = self._planners[name] = (planner, threading.Lock())
             return hit
 
@@ -222,18 +220,19 @@ def _task(req: dict) -> tuple[np.ndarray, tuple[int, int], tuple[int, int], str]
 
 def handle_plan(data: ViewData, req: dict) -> dict:
     """``POST /api/plan``: one search; ``SearchResult.to_json()`` (as ``upathfinder plan --json`` prints it) plus
-    ``expanded`` (cells in expansion order), ``time_s`` (prediction and search) and ``planner``."""
+    ``expanded`` (cells in expansion order), ``time_s`` (prediction and search) and ``planner``; ``compile_s``
+    is the untimed warm-up before them (kernels, weights, backend: 0.0 once the planner is warm)."""
     grid, start, goal, diagonal = _task(req)
     name = req.get("planner", "astar")
     planner, lock = data.planner(name)
     with lock:
-        planner.warm_up()
+        compile_s = planner.warm_up(diagonal)  # kernels, weights, backend: reported apart, never in time_s
         t0 = time.perf_counter()
         prepared = planner.prepare(grid, goal, diagonal)
         t1 = time.perf_counter()
         result = prepared.plan(start, record_order=True)
         t2 = time.perf_counter()
-    out = result.to_json(name, t1 - t0, t2 - t1)
+    out = result.to_json(name, t1 - t0, t2 - t1, compile_s)
     # A search that cannot record the order (focal) still shows its expanded cells, unordered.
     order = result.order if result.order is not None else np.argwhere(result.closed)
     out.update(expanded=order.tolist(), time_s=t2 - t0, ordered=result.order is not None)
@@ -256,10 +255,11 @@ def handle_predict(data: ViewData, req: dict) -> dict:
     if not isinstance(planner, LearnedPlanner):
         raise InputError(f"planner {name!r} predicts no cf (use upath[:WEIGHTS] or transpath)")
     with lock:
+        compile_s = planner.warm_up(_diagonal(req))
         t0 = time.perf_counter()
         cf = planner.predict(grid[None], np.array([goal], dtype=np.int64), batch_size=1)[0]
         dt = time.perf_counter() - t0
-    return {"planner": name, "cf": _rounded(cf), "time_s": dt}
+    return {"planner": name, "cf": _rounded(cf), "time_s": dt, "compile_s": compile_s}
 
 
 def handle_truth(data: ViewData, req: dict) -> dict:

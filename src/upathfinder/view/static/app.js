@@ -162,7 +162,10 @@ function newPanel(res) {
   el.querySelector(".found").textContent = res.found ? "yes" : "no path";
   el.querySelector(".cost").textContent = res.found ? res.cost.toFixed(6) : "—";
   el.querySelector(".expansions").textContent = String(res.expansions);
-  el.querySelector(".time").textContent = (res.time_s * 1000).toFixed(1) + " ms";
+  const time = el.querySelector(".time");
+  time.textContent = (res.time_s * 1000).toFixed(res.time_s < 0.01 ? 2 : 1) + " ms";
+  // The first search of a planner loads its kernels (and network): shown apart, never in the time.
+  time.title = res.compile_s > 0 ? `warm-up before it, not counted: ${(res.compile_s * 1000).toFixed(0)} ms` : "";
   el.title = res.ordered ? "" : "this planner does not report its expansion order";
   return el;
 }
