@@ -50,3 +50,12 @@ def write_section(name: str, body: str) -> None:
     tmp = DOC.with_suffix(".md.tmp")
     tmp.write_text(text)
     os.replace(tmp, DOC)
+
+
+def publish(name: str, lines: list[str], write: bool = True) -> str:
+    """Print a benchmark's section and, when ``write``, put it into docs/benchmarks.md; returns the text."""
+    text = "\n".join(lines)
+    print(text)
+    if write:
+        write_section(name, text)
+    return text

@@ -11,7 +11,7 @@ from upathfinder.cli.common import BACKEND_CHOICES
 from upathfinder.cli.main import main
 from upathfinder.errors import InputError
 from upathfinder.eval.evaluate import prepare_planners
-from upathfinder.nn import backends
+from upathfinder.nn import autochoice, backends
 from upathfinder.nn.backends import AUTO_BY_CPU, BACKENDS, cpu_kind, get_runner, resolve_backend
 from upathfinder.nn.infer import make_input, predict_cf
 from upathfinder.nn.model import ModelConfig, UPathNet
@@ -44,7 +44,7 @@ def test_names_and_resolution(monkeypatch):
     monkeypatch.delenv("UPATHFINDER_BACKEND", raising=False)
     assert BACKEND_CHOICES == BACKENDS
     assert set(AUTO_BY_CPU.values()) <= set(BACKENDS) - {"auto"}
-    for b in ("torch", "torch-bf16", "onnxruntime"):
+    for b in ("torch", "torch-bf16", "onnxruntime", "onnxruntime-int8"):
         assert resolve_backend(b) == b
     assert resolve_backend(" Torch ") == "torch"
     assert resolve_backend("auto", "cuda") == "torch"
@@ -67,7 +67,7 @@ def test_environment_pins_auto(monkeypatch):
 
 def test_auto_without_onnxruntime_falls_back_to_torch(monkeypatch):
     monkeypatch.delenv("UPATHFINDER_BACKEND", raising=False)
-    monkeypatch.setattr(backends, "AUTO_BY_CPU", {cpu_kind(): "onnxruntime"})
+    monkeypatch.setattr(autochoice, "AUTO_BY_CPU", {cpu_kind(): "onnxruntime"})
     monkeypatch.setattr(backends, "onnxruntime_available", lambda: False)
     assert resolve_backend("auto") == "torch"
     with pytest.raises(InputError, match="onnx extra"):
@@ -161,3 +161,98 @@ def test_cli_plan_with_onnxruntime_backend(tmp_path, tmp_cache, capsys):
     with pytest.raises(SystemExit) as e:
         main(["plan", str(tmp_path / "odd.map"), "--start", "0,0", "--goal", "29,44", "--backend", "nope"])
     assert e.value.code == 2 and "invalid choice: 'nope'" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------------------ int8, auto's choice
+
+from upathfinder.eval import backend_check  # noqa: E402
+from upathfinder.nn.autochoice import auto_choice, pick_backend, read_cache, store_choice  # noqa: E402
+from upathfinder.nn.quantize import calibration_inputs  # noqa: E402
+
+
+@pytest.mark.slow
+def test_int8_close_to_fp32_cached_and_deterministic(net, tmp_cache):
+    grids, goals = _tasks(6, 32, 40, seed=6)
+    ref = predict_cf(net, grids, goals, backend="torch")
+    q = predict_cf(net, grids, goals, backend="onnxruntime-int8", batch_size=4)
+    err = np.abs(q - ref)
+    assert q.shape == ref.shape and err.max() < 0.1 and err.mean() < 0.02  # 8-bit activations on [0, 1] outputs
+    assert err.max() > 0  # it is really the quantized graph, not the fp32 one
+    files = sorted((tmp_cache / "onnx").glob("*-int8-*.onnx"))
+    assert len(files) == 1
+    first = files[0].read_bytes()
+    files[0].unlink()  # quantized again from scratch: the same bytes (MinMax calibration on fixed maps)
+    backends._SESSIONS.clear()
+    np.testing.assert_array_equal(predict_cf(net, grids, goals, backend="onnxruntime-int8", batch_size=4), q)
+    assert files[0].read_bytes() == first
+
+
+def test_calibration_uses_training_generators_only():
+    from upathfinder.maps import TRAINING, generate
+
+    x = calibration_inputs(per_generator=2)
+    assert x.shape == (2 * len(TRAINING), 2, 64, 64)
+    np.testing.assert_array_equal(x, calibration_inputs(per_generator=2))
+    for k, name in enumerate(TRAINING):  # each map is that generator's map for its seed
+        assert np.array_equal(x[2 * k, 0] > 0.5, generate(name, 64, 20_000))
+        assert x[2 * k, 1].sum() == 1  # one goal
+
+
+def test_pick_backend_rule():
+    ref = (94.0, 100.10, 91.0)
+    ms = {"torch": 17.0, "onnxruntime": 16.0, "onnxruntime-int8": 6.0}
+    m = {"torch": ref, "onnxruntime": ref, "onnxruntime-int8": (94.5, 100.10, 91.5)}
+    assert pick_backend(ms, m) == "onnxruntime-int8"  # 0.5 points exactly is within
+    m["onnxruntime-int8"] = (93.0, 100.10, 91.0)  # one point of optimal found lost
+    assert pick_backend(ms, m) == "onnxruntime"
+    m["onnxruntime-int8"] = (94.0, 100.70, 91.0)  # cost ratio off by 0.6
+    assert pick_backend(ms, m) == "onnxruntime"
+    assert pick_backend({"torch": 17.0, "onnxruntime": 17.0}, m) == "torch"  # a tie stays fp32 torch
+    assert pick_backend({"torch": 17.0, "onnxruntime": float("nan")}, m) == "torch"
+    assert pick_backend({"torch": 17.0, "torch-bf16": 3.0}, m) == "torch"  # no metrics: not a candidate
+    assert pick_backend({"torch": 17.0}, {"torch": ref}) == "torch"
+
+
+def test_auto_choice_cache_then_table_then_cpu_kind(tmp_cache, monkeypatch):
+    monkeypatch.setattr(autochoice, "AUTO_BY_CPU", {"amx": "onnxruntime"})
+    monkeypatch.setattr(autochoice, "AUTO_TABLE", {("d1", "avx2"): "onnxruntime"})
+    avail = ("torch", "torch-bf16", "onnxruntime", "onnxruntime-int8")
+    assert auto_choice("d1", "avx2", avail) == ("onnxruntime", "table")
+    assert auto_choice("d1", "avx2", ("torch",)) == ("torch", "default")  # not installed here: skipped
+    assert auto_choice("d2", "amx", avail) == ("onnxruntime", "cpu kind")
+    assert auto_choice("d2", "avx2", avail) == ("torch", "default")
+    store_choice("d1", "avx2", {"backend": "onnxruntime-int8", "ms_per_sample": {"torch": 17.0}})
+    assert auto_choice("d1", "avx2", avail) == ("onnxruntime-int8", "cache")
+    assert auto_choice("d1", "amx", avail) == ("onnxruntime", "cpu kind")  # per CPU kind
+    store_choice("d3", "avx2", {"backend": "onnxruntime"})  # a second entry keeps the first
+    assert set(read_cache()) == {"d1|avx2", "d3|avx2"}
+    (tmp_cache / "backend-auto.json").write_text("{not json")  # a broken cache is ignored, then replaced
+    assert auto_choice("d1", "avx2", avail) == ("onnxruntime", "table")
+    store_choice("d1", "avx2", {"backend": "onnxruntime"})
+    assert json.loads((tmp_cache / "backend-auto.json").read_text())["d1|avx2"]["backend"] == "onnxruntime"
+    assert not list(tmp_cache.glob("*.tmp*"))  # written through a temp file and a rename
+
+
+def test_auto_follows_the_cached_decision_for_these_weights(net, tmp_cache, monkeypatch):
+    monkeypatch.delenv("UPATHFINDER_BACKEND", raising=False)
+    monkeypatch.setattr(autochoice, "AUTO_BY_CPU", {})
+    assert resolve_backend("auto", "cpu", net) == "torch"
+    store_choice(backends.weights_digest(net), cpu_kind(), {"backend": "torch-bf16"})
+    assert resolve_backend("auto", "cpu", net) == "torch-bf16"
+    assert "cache" in backends.describe_backend("auto", "cpu", net)
+    with torch.no_grad():
+        net.decoder.conv_out.bias.add_(0.1)  # other weights: the decision of the old ones does not apply
+    assert resolve_backend("auto", "cpu", net) == "torch"
+
+
+def test_decide_picks_and_caches(tmp_cache, monkeypatch):
+    ms = {"torch": 17.0, "onnxruntime": 16.5, "onnxruntime-int8": 7.0}
+    metrics = {"torch": (94.0, 100.1, 91.0), "onnxruntime": (94.0, 100.1, 91.0),
+               "onnxruntime-int8": (92.5, 100.2, 91.3)}
+    monkeypatch.setattr(backend_check, "time_backends", lambda model, names, rounds: {b: ms[b] for b in names})
+    monkeypatch.setattr(backend_check, "check_metrics", lambda w, names, suite: {b: metrics[b] for b in names})
+    monkeypatch.setattr(backend_check, "check_suite", lambda n: None)
+    rec = backend_check.decide("transpath", ["onnxruntime", "onnxruntime-int8"])
+    assert rec["backend"] == "onnxruntime" and rec["tasks"] == 200 and set(rec["ms_per_sample"]) == set(ms)
+    model = upathfinder.load_model("transpath")
+    assert auto_choice(backends.weights_digest(model), cpu_kind(), tuple(ms)) == ("onnxruntime", "cache")

@@ -21,7 +21,7 @@ __all__ = ["cell", "add_diagonal", "add_backend", "add_threads", "apply_threads"
 
 # Same names as upathfinder.nn.backends.BACKENDS (a test checks): spelled out here because importing nn loads
 # torch, and `upathfinder --help` must stay instant.
-BACKEND_CHOICES = ("auto", "torch", "torch-bf16", "onnxruntime")
+BACKEND_CHOICES = ("auto", "torch", "torch-bf16", "onnxruntime", "onnxruntime-int8")
 
 
 def cell(text: str) -> tuple[int, int]:
@@ -213,8 +213,10 @@ def describe_os_error(e: OSError) -> str:
 def add_backend(p: argparse.ArgumentParser) -> None:
     """Add ``--backend`` (and ``--threads``: every command that picks a backend runs the network)."""
     p.add_argument("--backend", choices=BACKEND_CHOICES, default="auto",
-                   help="network inference backend (default auto: the fastest one measured accurate on this CPU "
-                        "kind; torch = fp32 eager; torch-bf16 = bf16 autocast; onnxruntime = the exported graph)")
+                   help="network inference backend (default auto: the fastest one measured within 0.5 points of "
+                        "fp32 for these weights on this CPU kind; torch = fp32 eager; torch-bf16 = bf16 autocast; "
+                        "onnxruntime = the exported graph; onnxruntime-int8 = static int8, calibrated on "
+                        "training maps)")
     add_threads(p)
 
 

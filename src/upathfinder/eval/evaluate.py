@@ -305,7 +305,8 @@ def run_planners(ev: Evaluator, planners: Sequence[Planner], *, batch_size: int 
     if learned:
         from upathfinder.nn.backends import describe_backend
 
-        used = dict.fromkeys(describe_backend("torch-bf16" if p.fast else p.backend, p.device) for p in learned)
+        used = dict.fromkeys(describe_backend("torch-bf16" if p.fast else p.backend, p.device, p.model)
+                             for p in learned)
         label += f", backend {' / '.join(used)}"
     date = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     return EvalResult(s, where, names, runs, kept, batch_size, ev.workers, device, label, date)

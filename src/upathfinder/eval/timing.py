@@ -123,7 +123,7 @@ def _timing(ev: Evaluator, result: EvalResult, plist: list[Planner], batch_sizes
         for p in learned:
             same = p.device == dev or (dev == "cuda" and str(p.device).startswith("cuda"))
             # onnxruntime runs on the CPU only: its planner is timed on CUDA with torch instead.
-            bk = "torch" if dev != "cpu" and p.backend == "onnxruntime" else p.backend
+            bk = "torch" if dev != "cpu" and p.backend.startswith("onnxruntime") else p.backend
             q = p if same else get_planner(p.name, device=dev, fast=p.fast, backend=bk)
             backends.setdefault(dev, {})[p.name] = _backend_label(q, dev)
             rows[p.name] = []
@@ -139,7 +139,7 @@ def _timing(ev: Evaluator, result: EvalResult, plist: list[Planner], batch_sizes
 def _backend_label(planner: LearnedPlanner, device: str) -> str:
     from upathfinder.nn.backends import describe_backend
 
-    return describe_backend("torch-bf16" if planner.fast else planner.backend, device)
+    return describe_backend("torch-bf16" if planner.fast else planner.backend, device, planner.model)
 
 
 def _machine_label() -> str:

@@ -1,16 +1,18 @@
 """Inference backends for the cf network: ``torch`` (fp32 eager), ``torch-bf16`` (bf16 autocast),
-``onnxruntime`` (fp32, the exported graph), and ``auto``.
+``onnxruntime`` (fp32, the exported graph), ``onnxruntime-int8`` (static int8 QDQ, :mod:`upathfinder.nn.quantize`),
+and ``auto``.
 
-``auto`` resolves to the backend measured fastest on this kind of CPU among those whose planning metrics stay
-within 0.5 points of fp32 torch on a fixed UPF-64 subset (``docs/benchmarks.md``, section "Inference
-backends"; ``benchmarks/bench_infer.py`` measures it). The CPU kind is read from ``/proc/cpuinfo`` at run time;
-a kind nobody measured gets ``torch``, today's fp32 behaviour. On CUDA ``auto`` is ``torch``. The environment
-variable ``UPATHFINDER_BACKEND`` (a backend name) overrides what ``auto`` means, machine-wide.
+``auto`` resolves, per weights and CPU kind, to the fastest backend whose planning metrics on a fixed check
+stay within 0.5 points of fp32 torch (:mod:`upathfinder.nn.autochoice`: a decision measured on this machine and
+cached, the committed table, or a per-CPU-kind fp32-exact choice; ``docs/benchmarks.md``). The CPU kind is read
+from ``/proc/cpuinfo`` at run time. On CUDA ``auto`` is ``torch``. The environment variable
+``UPATHFINDER_BACKEND`` (a backend name) overrides what ``auto`` means, machine-wide.
 
-An onnxruntime session is built once per model and thread count (and rebuilt when the weights change), so a
-planner pays the ONNX export or session set-up once. The exported graph is cached on disk under
-``cache_dir()/onnx/`` keyed by a hash of the tensors and the torch / upathfinder versions (an export takes
-~15 s on 2 cores; a session from the cached file, well under a second).
+An onnxruntime session is built once per model, backend and thread count (and rebuilt when the weights change),
+so a planner pays the export, quantization and session set-up once (in its untimed warm-up). The exported and
+quantized graphs are cached on disk under ``cache_dir()/onnx/`` keyed by a hash of the tensors and the torch /
+upathfinder versions (an export takes ~15 s on 2 quiet cores, a quantization ~30 s; a session from the cached
+file, well under a second).
 
 Example:
     >>> resolve_backend("torch")
@@ -32,21 +34,15 @@ import numpy as np
 import torch
 
 from upathfinder.errors import InputError
+from upathfinder.nn.autochoice import AUTO_BY_CPU, auto_choice
 from upathfinder.nn.threads import configure_threads
 
 __all__ = ["BACKENDS", "AUTO_BY_CPU", "cpu_kind", "resolve_backend", "get_runner", "onnxruntime_available",
-           "describe_backend", "onnx_model_bytes"]
+           "available_backends", "describe_backend", "onnx_model_bytes",
+           "int8_model_bytes", "weights_digest"]
 
-BACKENDS = ("auto", "torch", "torch-bf16", "onnxruntime")
-
-# Fastest backend per CPU kind whose planning metrics held (within 0.5 points of fp32 torch on UPF-64, 20
-# tasks per topology): measured by benchmarks/bench_infer.py and `upathfinder eval`, see docs/benchmarks.md.
-# On AMX CPUs torch-bf16 is the fastest, and within 0.5 points for the shipped default model, but not for
-# TransPath's weights (optimal found -1.0, expansions -3.3 points): `auto` must hold for any weights, so it is
-# onnxruntime (fp32, ~1e-6 from torch), and bf16 stays opt-in.
-# Kinds without an entry were not measured and keep fp32 torch. AVX2-only CPUs: bf16 is emulated there
-# (6-12x slower than fp32, measured on the project's AMD EPYC), so bf16 never wins without native support.
-AUTO_BY_CPU = {"amx": "onnxruntime"}
+BACKENDS = ("auto", "torch", "torch-bf16", "onnxruntime", "onnxruntime-int8")
+_ORT = ("onnxruntime", "onnxruntime-int8")
 
 
 def _cpu_flags() -> set[str]:
@@ -98,62 +94,74 @@ def onnxruntime_available() -> bool:
     return True
 
 
-def resolve_backend(backend: str = "auto", device: str | torch.device = "cpu") -> str:
-    """The concrete backend ``backend`` means on ``device`` (``auto`` resolved; names checked).
+def available_backends(device: str | torch.device = "cpu") -> tuple[str, ...]:
+    """The concrete backends that can run on ``device`` here (``auto`` excluded).
+
+    Example:
+        >>> available_backends()[:2]
+        ('torch', 'torch-bf16')
+    """
+    if torch.device(device).type == "cuda":
+        return ("torch", "torch-bf16")
+    return tuple(b for b in BACKENDS[1:] if b not in _ORT or onnxruntime_available())
+
+
+def _auto(device: torch.device, model) -> tuple[str, str]:
+    """``(backend, why)`` for ``auto`` on ``device`` with ``model`` (None: without a per-weights decision)."""
+    pinned = os.environ.get("UPATHFINDER_BACKEND", "").strip().lower()
+    if pinned not in ("", "auto"):
+        if pinned not in BACKENDS:
+            raise InputError(f"UPATHFINDER_BACKEND={pinned!r} is not a backend (expected {' | '.join(BACKENDS)})")
+        return resolve_backend(pinned, device), "set by UPATHFINDER_BACKEND"
+    if device.type == "cuda":
+        return "torch", "auto on cuda"
+    kind = cpu_kind()
+    digest = weights_digest(model) if model is not None else None
+    name, source = auto_choice(digest, kind, available_backends(device))
+    return name, f"auto on {kind} CPU: {source}"
+
+
+def resolve_backend(backend: str = "auto", device: str | torch.device = "cpu", model=None) -> str:
+    """The concrete backend ``backend`` means on ``device`` (``auto`` resolved for ``model``; names checked).
 
     Raises:
-        InputError: unknown name; ``onnxruntime`` on a CUDA device or without the onnx extra installed.
+        InputError: unknown name; an onnxruntime backend on a CUDA device or without the onnx extra installed.
 
     Example:
         >>> resolve_backend("torch-bf16")
         'torch-bf16'
-        >>> resolve_backend("tensorflow")
+        >>> resolve_backend("tensorflow")  # doctest: +ELLIPSIS
         Traceback (most recent call last):
         ...
-        upathfinder.errors.InputError: unknown backend 'tensorflow' (expected auto | torch | torch-bf16 | onnxruntime)
+        upathfinder.errors.InputError: unknown backend 'tensorflow' (expected auto | torch | torch-bf16 | ...)
     """
     name = str(backend).strip().lower()
     if name not in BACKENDS:
         raise InputError(f"unknown backend {backend!r} (expected {' | '.join(BACKENDS)})")
-    cuda = torch.device(device).type == "cuda"
+    dev = torch.device(device)
     if name == "auto":
-        pinned = os.environ.get("UPATHFINDER_BACKEND", "").strip().lower()
-        if pinned not in ("", "auto"):
-            if pinned not in BACKENDS:
-                raise InputError(f"UPATHFINDER_BACKEND={pinned!r} is not a backend (expected "
-                                 f"{' | '.join(BACKENDS)})")
-            return resolve_backend(pinned, device)
-        if cuda:
-            return "torch"
-        name = AUTO_BY_CPU.get(cpu_kind(), "torch")
-        if name == "onnxruntime" and not onnxruntime_available():
-            return "torch"
-        return name
-    if name == "onnxruntime":
-        if cuda:
-            raise InputError("backend 'onnxruntime' runs on the CPU only (use --device cpu, or backend torch)")
+        return _auto(dev, model)[0]
+    if name in _ORT:
+        if dev.type == "cuda":
+            raise InputError(f"backend {name!r} runs on the CPU only (use --device cpu, or backend torch)")
         if not onnxruntime_available():
-            raise InputError("backend 'onnxruntime' needs the onnx extra: pip install -e '.[onnx]'")
+            raise InputError(f"backend {name!r} needs the onnx extra: pip install -e '.[onnx]'")
     return name
 
 
-def describe_backend(backend: str = "auto", device: str | torch.device = "cpu") -> str:
-    """A short label: the concrete backend, ``(auto)`` when chosen automatically, and the CPU kind.
+def describe_backend(backend: str = "auto", device: str | torch.device = "cpu", model=None) -> str:
+    """A short label: the concrete backend and, for ``auto``, where the choice came from.
 
     Example:
         >>> describe_backend("torch")
         'torch'
     """
-    concrete = resolve_backend(backend, device)
-    if str(backend).strip().lower() == "auto":
-        if os.environ.get("UPATHFINDER_BACKEND", "").strip().lower() not in ("", "auto"):
-            return f"{concrete} (auto, set by UPATHFINDER_BACKEND)"
-        where = "cuda" if torch.device(device).type == "cuda" else f"{cpu_kind()} CPU"
-        return f"{concrete} (auto on {where})"
-    return concrete
+    name = str(backend).strip().lower()
+    if name != "auto":
+        return resolve_backend(name, device)
+    concrete, why = _auto(torch.device(device), model)
+    return f"{concrete} ({why})"
 
-
-# --------------------------------------------------------------------------------------------- runners
 
 Runner = Callable[[np.ndarray], np.ndarray]
 
@@ -208,19 +216,61 @@ def _torch_runner(model, device: torch.device, bf16: bool) -> Runner:
     return run
 
 
-def _onnx_cache_path(model) -> Path:
-    from upathfinder.nn.export import OPSET
-    from upathfinder.nn.weights import _code_version
-    from upathfinder.suites import cache_dir
+def weights_digest(model) -> str:
+    """A hash of ``model``'s configuration and tensors (20 hex digits): what the cached graphs and the cached
+    ``auto`` decisions are keyed by.
 
-    # Keyed by the tensors themselves (a few ms for 4 MB), not by the sidecar's sha: a model trained or edited
-    # in place after loading must never get a graph of its old weights.
-    h = hashlib.sha256(f"{torch.__version__}|{_code_version()}|{OPSET}|{model.config.to_dict()}".encode())
+    Keyed by the tensors themselves (a few ms for 4 MB), not by the sidecar's sha: a model trained or edited in
+    place after loading must never get a graph, or a backend decision, of its old weights.
+
+    Example:
+        >>> from upathfinder.nn.model import ModelConfig, UPathNet
+        >>> len(weights_digest(UPathNet(ModelConfig(hidden=32, stages=1, attn_blocks=1))))
+        20
+    """
+    version = _weights_version(model)
+    hit = _DIGESTS.get(model)
+    if hit is not None and hit[0] == version:
+        return hit[1]
+    h = hashlib.sha256(repr(sorted(model.config.to_dict().items())).encode())
     for k, v in model.state_dict().items():
         h.update(k.encode())
         h.update(v.detach().cpu().contiguous().numpy().tobytes())
+    _DIGESTS[model] = (version, h.hexdigest()[:20])
+    return _DIGESTS[model][1]
+
+
+_DIGESTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _graph_cache_path(model, kind: str) -> Path:
+    from upathfinder.nn.export import OPSET
+    from upathfinder.nn.quantize import RECIPE_VERSION
+    from upathfinder.nn.weights import _code_version
+    from upathfinder.suites import cache_dir
+
+    recipe = f"|int8-{RECIPE_VERSION}" if kind == "int8" else ""
+    h = hashlib.sha256(f"{torch.__version__}|{_code_version()}|{OPSET}|{weights_digest(model)}{recipe}".encode())
     name = (getattr(model, "meta", None) or {}).get("name", "model")
-    return cache_dir() / "onnx" / f"{name}-{h.hexdigest()[:20]}.onnx"
+    tag = "" if kind == "fp32" else f"-{kind}"
+    return cache_dir() / "onnx" / f"{name}{tag}-{h.hexdigest()[:20]}.onnx"
+
+
+def _cached_graph(model, kind: str, make: Callable[[], bytes], doing: str) -> bytes:
+    from upathfinder.io.atomic import atomic_write_bytes
+
+    path = _graph_cache_path(model, kind)
+    if path.exists():
+        return path.read_bytes()
+    # Seconds of work the first time only: say so rather than look hung.
+    print(f"upathfinder: {doing} (once; cached in {path.parent})", file=sys.stderr, flush=True)
+    data = make()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(path, data)
+    except OSError:
+        pass  # a read-only cache only costs the next process the same work again
+    return data
 
 
 def onnx_model_bytes(model) -> bytes:
@@ -231,25 +281,27 @@ def onnx_model_bytes(model) -> bytes:
         >>> onnx_model_bytes(load_model("transpath"))[:2]  # doctest: +SKIP
         b'\\x08\\t'
     """
-    from upathfinder.io.atomic import atomic_write_bytes
     from upathfinder.nn.export import onnx_bytes
 
-    path = _onnx_cache_path(model)
-    if path.exists():
-        return path.read_bytes()
-    # Seconds of work the first time only: say so rather than look hung.
-    print(f"upathfinder: exporting the network to ONNX for onnxruntime (once; cached in {path.parent})",
-          file=sys.stderr, flush=True)
-    data = onnx_bytes(model)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(path, data)
-    except OSError:
-        pass  # a read-only cache only costs the next process another export
-    return data
+    return _cached_graph(model, "fp32", lambda: onnx_bytes(model), "exporting the network to ONNX for onnxruntime")
 
 
-def _ort_runner(model, threads: int) -> Runner:
+def int8_model_bytes(model) -> bytes:
+    """The static int8 (QDQ) graph of ``model`` (:mod:`upathfinder.nn.quantize`), from the disk cache or
+    quantized now (calibration on training-generator maps; tens of seconds, once) and cached.
+
+    Example:
+        >>> from upathfinder.nn.weights import load_model
+        >>> int8_model_bytes(load_model("upath"))[:2]  # doctest: +SKIP
+        b'\\x08\\t'
+    """
+    from upathfinder.nn.quantize import quantize_int8
+
+    return _cached_graph(model, "int8", lambda: quantize_int8(onnx_model_bytes(model)),
+                         "quantizing the network to int8 for onnxruntime")
+
+
+def _ort_runner(model, threads: int, int8: bool = False) -> Runner:
     import onnxruntime as ort
 
     so = ort.SessionOptions()
@@ -257,7 +309,8 @@ def _ort_runner(model, threads: int) -> Runner:
     so.inter_op_num_threads = 1
     so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     so.log_severity_level = 3
-    sess = ort.InferenceSession(onnx_model_bytes(model), so, providers=["CPUExecutionProvider"])
+    graph = int8_model_bytes(model) if int8 else onnx_model_bytes(model)
+    sess = ort.InferenceSession(graph, so, providers=["CPUExecutionProvider"])
 
     def run(x: np.ndarray) -> np.ndarray:
         return sess.run(["cf"], {"map": np.ascontiguousarray(x, dtype=np.float32)})[0][:, 0]
@@ -277,7 +330,7 @@ _SESSIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 def get_runner(model, backend: str = "auto", device: str | torch.device = "cpu") -> Runner:
     """A function ``x (N, C, H, W) float32 -> cf (N, H, W) float32`` (raw, unclamped) for ``backend``.
 
-    onnxruntime sessions are kept per (model, torch threads) while the model's weights are unchanged.
+    onnxruntime sessions are kept per (model, backend, threads) while the model's weights are unchanged.
 
     Example:
         >>> from upathfinder.nn.model import ModelConfig, UPathNet
@@ -288,15 +341,16 @@ def get_runner(model, backend: str = "auto", device: str | torch.device = "cpu")
     from upathfinder.nn.infer import resolve_device
 
     dev = resolve_device(device)
-    name = resolve_backend(backend, dev)
+    name = resolve_backend(backend, dev, model)
     configure_threads()  # once per process, before the first inference (upathfinder.cpus has the rule)
-    if name != "onnxruntime":
+    if name in ("torch", "torch-bf16"):
         return _torch_runner(model, dev, name == "torch-bf16")
     threads = torch.get_num_threads()
-    key = (threads, _weights_version(model))
+    key = (name, threads, _weights_version(model))
     per_model = _SESSIONS.setdefault(model, {})
     run = per_model.get(key)
     if run is None:
-        per_model.clear()
-        run = per_model[key] = _ort_runner(model, threads)
+        for stale in [k for k in per_model if k[0] == name]:
+            del per_model[stale]
+        run = per_model[key] = _ort_runner(model, threads, int8=name == "onnxruntime-int8")
     return run
