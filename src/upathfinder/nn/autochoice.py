@@ -36,7 +36,9 @@ TOLERANCE_POINTS = 0.5
 
 # Decisions for the shipped weights, by (weights digest, CPU kind): measured by benchmarks/bench_when.py with
 # upathfinder.eval.backend_check (docs/benchmarks.md, "When does the learned heuristic pay?").
-AUTO_TABLE: dict[tuple[str, str], str] = {}
+# upath-beta-figures-64-noskip-nomask on AVX2 (AMD EPYC, 2026-12-17): onnxruntime-int8 was 1.32x faster than
+# fp32 but lost 0.68 points of expansions ratio (and 0.5 of optimal found) on the check; onnxruntime 0.99x.
+AUTO_TABLE: dict[tuple[str, str], str] = {("e535a4f7429b146a8d13", "avx2"): "torch"}
 
 # Fastest fp32-exact backend per CPU kind (within 0.5 points for any weights, since it computes the same
 # numbers): measured by benchmarks/bench_infer.py. On AMX CPUs torch-bf16 is faster still, but not within 0.5

@@ -27,7 +27,7 @@ __all__ = ["calibration_inputs", "quantize_int8", "CALIBRATION_PER_GENERATOR", "
 #: Calibration maps per training generator (x 4 generators).
 CALIBRATION_PER_GENERATOR = 8
 #: Bump when the recipe below changes: cached int8 graphs of an older recipe are not reused.
-RECIPE_VERSION = 1
+RECIPE_VERSION = 2
 _CALIBRATION_SEED = 20  # seeds 20_000 + i: away from the seeds the shipped models were trained on (0..)
 
 
@@ -93,6 +93,6 @@ def quantize_int8(fp32: bytes, calibration: np.ndarray | None = None) -> bytes:
         Path(src).write_bytes(fp32)
         quantize_static(src, dst, _Reader(), quant_format=QuantFormat.QDQ, activation_type=QuantType.QUInt8,
                         weight_type=QuantType.QInt8, per_channel=True, nodes_to_exclude=_head_nodes(src),
-                        calibrate_method=CalibrationMethod.MinMax,
+                        calibrate_method=CalibrationMethod.MinMax, op_types_to_quantize=["Conv", "MatMul"],
                         extra_options={"CalibTensorRangeSymmetric": False})
         return Path(dst).read_bytes()
