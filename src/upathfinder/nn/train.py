@@ -61,6 +61,7 @@ from upathfinder.nn.dist import _Dist, _GracefulStop, log
 from upathfinder.nn.model import count_parameters, from_transpath
 from upathfinder.nn.nets import CfNet, build_model
 from upathfinder.nn.probe import make_probe, run_probe
+from upathfinder.nn.threads import configure_threads
 from upathfinder.nn.train_config import PRECISION_FIELDS, RUN_CONTROL_FIELDS, TrainConfig, default_lr
 from upathfinder.nn.validate import _Validator, cf_loss, masked_l2
 from upathfinder.nn.weights import load_model, read_meta, save_model
@@ -225,6 +226,9 @@ class Trainer:
         cfg, dd, device = self.cfg, self.dd, self.device
         if cfg.threads is not None:
             torch.set_num_threads(int(cfg.threads))
+        # The probe's predict_cf would otherwise apply the inference thread rule on its first call and change
+        # the loop's threads mid-run: the network's threads are the loop's own here.
+        configure_threads(torch.get_num_threads())
         self.teacher = _load_teacher(cfg, device)  # before OUT exists: an unknown teacher leaves nothing behind
         if dd.main:
             self.created = not self.out.exists()
