@@ -19,7 +19,7 @@ PKG = SRC / "upathfinder"
 #: Lowest first. Units in one row are independent of each other (none imports another of its row).
 LAYERS = (
     ("errors",),
-    ("progress", "procs"),
+    ("progress", "procs", "cpus"),
     ("core",),
     ("io",),
     ("maps",),

@@ -123,7 +123,7 @@ def _timing(ev: Evaluator, result: EvalResult, plist: list[Planner], batch_sizes
         for p in learned:
             same = p.device == dev or (dev == "cuda" and str(p.device).startswith("cuda"))
             # onnxruntime runs on the CPU only: its planner is timed on CUDA with torch instead.
-            bk = "torch" if dev != "cpu" and p.backend == "onnxruntime" else p.backend
+            bk = "torch" if dev != "cpu" and p.backend.startswith("onnxruntime") else p.backend
             q = p if same else get_planner(p.name, device=dev, fast=p.fast, backend=bk)
             backends.setdefault(dev, {})[p.name] = _backend_label(q, dev)
             rows[p.name] = []
@@ -139,19 +139,20 @@ def _timing(ev: Evaluator, result: EvalResult, plist: list[Planner], batch_sizes
 def _backend_label(planner: LearnedPlanner, device: str) -> str:
     from upathfinder.nn.backends import describe_backend
 
-    return describe_backend("torch-bf16" if planner.fast else planner.backend, device)
+    return describe_backend("torch-bf16" if planner.fast else planner.backend, device, planner.model)
 
 
 def _machine_label() -> str:
-    """CPU model, usable cores and torch threads: what the prediction times depend on."""
-    import torch
-
+    """CPU model, usable cores and torch threads (and what chose them): what the prediction times depend on."""
+    from upathfinder.cpus import load_average
     from upathfinder.eval.results import machine_info
     from upathfinder.nn.backends import cpu_kind
+    from upathfinder.nn.threads import describe_threads
 
     m = machine_info()
-    return (f"{m['cpu']} ({cpu_kind()} CPU kind), {m['usable_cores']} usable core(s), "
-            f"{torch.get_num_threads()} torch thread(s)")
+    load = load_average()
+    return (f"{m['cpu']} ({cpu_kind()} CPU kind), {m['usable_cores']} usable core(s), {describe_threads()}"
+            + ("" if load is None else f", load average {load:.2f}"))
 
 
 def _runtime_text(timing: dict) -> list[str]:
