@@ -204,7 +204,7 @@ def test_transport_rules(world):
     conn.putheader("Content-Length", str(MAX_BODY + 1))
     conn.endheaders()  # the server answers from the header alone, without reading a byte of the body
     r = conn.getresponse()
-    assert r.status == 400 and "over the limit" in json.loads(r.read())["error"]
+    assert r.status == 413 and "over the limit" in json.loads(r.read())["error"]
     conn.close()
     conn = http.client.HTTPConnection(host, port, timeout=120)
     conn.request("GET", "/api/info", headers={"Host": "rebound.example:8765"})  # a DNS-rebinding page

@@ -21,7 +21,8 @@ import numpy as np
 from upathfinder.core.grid import Diagonal, check_cell
 from upathfinder.errors import InputError
 
-__all__ = ["MAX_SIDE", "ViewData", "planner_names", "shipped_weights", "parse_grid", "grid_rows",
+__all__ = ["MAX_SIDE", "ViewData", "planner_names", "shipped_weights", "check_weights_allowed", "parse_grid",
+           "grid_rows",
            "handle_info", "handle_map", "handle_plan", "handle_predict", "handle_truth", "handle_export",
            "check_side"]
 
@@ -43,6 +44,40 @@ def shipped_weights() -> list[str]:
     for w in list_shipped():
         names += [w["name"], *w["aliases"]]
     return names
+
+
+def _weights_named(planner) -> list[str]:
+    # Every weights name a planner would load: its own (learned) and its guide's (bounded / focal).
+    found = [planner.weights] if getattr(planner, "weights", None) is not None else []
+    guide = getattr(planner, "guide", None)
+    return found + (_weights_named(guide) if guide is not None else [])
+
+
+def check_weights_allowed(name: object):
+    """The viewer's weights gate: parse a planner name (``planners.get_planner``'s grammar, which reads no
+    file) and refuse it unless every weights it names is a shipped name; returns the unloaded planner.
+
+    The refusal happens before any file access and reads the same for an existing and a missing path, so a
+    request can neither load a file nor learn whether one exists.
+
+    Example:
+        >>> check_weights_allowed("focal:1.1:upath").bound
+        1.1
+        >>> check_weights_allowed("bounded:1.5:../copy.safetensors")
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: planner 'bounded:1.5:../copy.safetensors': the viewer loads shipped \
+weights only (...)
+    """
+    from upathfinder.planners import get_planner
+
+    if not isinstance(name, str) or not name or len(name) > _MAX_NAME:
+        raise InputError("'planner' must be a planner name such as 'astar'")
+    planner = get_planner(name)
+    allowed = shipped_weights()
+    if any(w not in allowed for w in _weights_named(planner)):
+        raise InputError(f"planner {name!r}: the viewer loads shipped weights only ({', '.join(allowed)})")
+    return planner
 
 
 def planner_names() -> list[str]:
@@ -140,29 +175,23 @@ class ViewData:
     def planner(self, name: object):
         """A planner and the lock that serialises its use.
 
-        Planners with a network are cached (one per shipped weights name, so the cache is bounded) and used by
-        one thread at a time; the others cost nothing to build and are built per request, lock-free.
+        Networks are cached (one per shipped weights name, so the cache is bounded) and used by one thread at a
+        time; a bounded / focal planner is built per request around its cached network; the others cost
+        nothing to build and are built per request, lock-free.
         """
-        from upathfinder.planners import get_planner
-
-        if not isinstance(name, str) or not name or len(name) > _MAX_NAME:
-            raise InputError("'planner' must be a planner name such as 'astar'")
+        planner = check_weights_allowed(name)  # before the cache and before any file is read
+        learned = getattr(planner, "guide", None) or planner
+        if not _weights_named(learned):
+            return planner, contextlib.nullcontext()
         with self._lock:
-            hit = self._planners.get(name)
-            if hit is not None:
-                return hit
-            planner = get_planner(name)
-            weights = getattr(planner, "weights", None)
-            if weights is None:
-                return planner, contextlib.nullcontext()
-            if weights not in shipped_weights():
-                # get_planner would accept a path here; a request must never choose a file to read.
-                raise InputError(f"planner {name!r}: the viewer loads shipped weights only "
-                                 f"({', '.join(shipped_weights())})")
-            if hasattr(type(planner), "model"):
-                _ = planner.model  # load the network now: no search's time_s includes reading it
-            hit = self._planners[name] = (planner, threading.Lock())
+            hit = self._planners.get(learned.weights)
+            if hit is None:
+                learned.warm_up()  # load the network now: no search's time_s includes reading it
+                hit = self._planners[learned.weights] = (learned, threading.Lock())
+        if learned is planner:
             return hit
+        planner.guide = hit[0]  # a bounded / focal planner of any bound shares its model's network and lock
+        return planner, hit[1]
 
 
 def handle_info(data: ViewData) -> dict:

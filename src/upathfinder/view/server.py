@@ -3,16 +3,27 @@
 Routing is by exact path against two fixed tables (static files held in memory, API handlers), so no part of a
 request path ever reaches the file system. Bodies are JSON objects of at most ``MAX_BODY`` bytes, posted with
 ``Content-Type: application/json`` (a cross-site form cannot send that without a CORS preflight, which is never
-granted). Every bad request gets HTTP 400 and a one-line ``{"error": ...}``.
+granted). Every answer the server gives is JSON with one line ``{"error": ...}`` when it is a refusal:
+400 a bad request (malformed JSON, nesting deeper than ``MAX_DEPTH``, a bad ``Content-Length``, a bad value),
+405 a method other than GET/HEAD/POST, 408 a request not fully received within ``REQUEST_DEADLINE_S``,
+413 a body over ``MAX_BODY``, 503 too many requests already waiting for the compute slots. A 500 is a bug.
+
+On a loopback address the ``Host`` header must name this machine exactly (:func:`host_allowed`), so a page that
+reached the port through DNS rebinding gets nothing. The listen backlog is ``BACKLOG`` (the standard library's
+5 drops connections under a burst), and a request that waits for a compute slot says so in ``--log``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import re
+import socket
 import sys
 import threading
+import time
 from collections.abc import Iterator
+from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 from urllib.parse import urlsplit
@@ -20,10 +31,24 @@ from urllib.parse import urlsplit
 from upathfinder.errors import InputError, UPathError
 from upathfinder.view import api
 
-__all__ = ["MAX_BODY", "ViewServer", "make_server", "running", "is_loopback"]
+__all__ = ["MAX_BODY", "MAX_DEPTH", "BACKLOG", "REQUEST_DEADLINE_S", "MAX_WAITING", "ViewServer", "make_server",
+           "running", "is_loopback", "host_allowed"]
 
 #: Largest request body (a 512x512 map is about 270 kB of JSON).
 MAX_BODY = 1 << 20
+#: Deepest JSON nesting a request may have (the API's deepest is 2: ``{"start": [r, c]}``); deeper input would
+#: reach the JSON parser's recursion limit.
+MAX_DEPTH = 32
+#: Listen backlog: connections the kernel holds while every handler thread is busy accepting.
+BACKLOG = 128
+#: A request (line, headers and body) must arrive within this many seconds of the connection, or get 408.
+REQUEST_DEADLINE_S = 20.0
+#: Requests that may wait for a compute slot; one more is refused with 503 instead of queueing without end.
+MAX_WAITING = 64
+#: Longest wait for a compute slot before a 503.
+QUEUE_TIMEOUT_S = 300.0
+_LENGTH_RE = re.compile(r"[0-9]{1,10}", re.ASCII)
+_PORT_RE = re.compile(r"(:[0-9]{1,5})?", re.ASCII)
 _STATIC = {"/": ("index.html", "text/html; charset=utf-8"),
            "/index.html": ("index.html", "text/html; charset=utf-8"),
            "/app.js": ("app.js", "text/javascript; charset=utf-8"),
@@ -49,17 +74,116 @@ def is_loopback(host: str) -> bool:
     return host in ("localhost", "::1") or host.startswith("127.")
 
 
+def host_allowed(header: str | None, bound: str) -> bool:
+    """Whether a ``Host`` header names this machine: exactly ``localhost``, ``127.0.0.1``, ``[::1]`` or the
+    bound address, each with an optional port. Anything else (``127.0.0.1.attacker.example``, a name a DNS
+    rebinding page chose) is refused.
+
+    Example:
+        >>> [host_allowed(h, "127.0.0.1") for h in ("localhost:8765", "[::1]", "127.0.0.1.evil.example:80")]
+        [True, True, False]
+    """
+    h = (header or "").strip().lower()
+    if h.startswith("["):
+        name, sep, rest = h[1:].partition("]")
+        if not sep or not _PORT_RE.fullmatch(rest):
+            return False
+        return name in ("::1", bound.lower())
+    name, _, port = h.partition(":")
+    if port and not _PORT_RE.fullmatch(":" + port):
+        return False
+    return name in ("localhost", "127.0.0.1") or (name == bound.lower() and ":" not in bound)
+
+
+def _depth_ok(raw: bytes, limit: int) -> bool:
+    """Whether JSON text nests at most ``limit`` deep (brackets outside strings), counted before parsing."""
+    if raw.count(b"[") + raw.count(b"{") <= limit:
+        return True  # every real request: a map is one list of strings of '@' and '.'
+    depth, in_str, esc = 0, False, False
+    for b in raw:
+        if in_str:
+            if esc:
+                esc = False
+            elif b == 0x5C:  # backslash
+                esc = True
+            elif b == 0x22:
+                in_str = False
+        elif b == 0x22:
+            in_str = True
+        elif b in (0x5B, 0x7B):
+            depth += 1
+            if depth > limit:
+                return False
+        elif b in (0x5D, 0x7D):
+            depth -= 1
+    return True
+
+
+def _no_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
+class _RequestError(Exception):
+    """A request refused with an HTTP status other than 400."""
+
+    def __init__(self, status: int, message: str):
+        super().__init__(message)
+        self.status = status
+
+
 class _Handler(BaseHTTPRequestHandler):
     server: ViewServer
     # HTTP/1.0: one request per connection, so a handler thread never lingers on an idle keep-alive socket.
     protocol_version = "HTTP/1.0"
-    timeout = 30
+    timeout = REQUEST_DEADLINE_S
+
+    def setup(self) -> None:
+        super().setup()
+        # Defaults for an answer given before the request line was parsed (a 408 on a silent connection).
+        self.command, self.request_version, self.path, self.requestline = "", "HTTP/1.0", "", ""
+        self._answered = self._expired = False
+        # One deadline for the whole request: the socket timeout alone bounds each read, not a body trickled in
+        # one byte per interval. On expiry, reading is shut down, the read returns short, and the request is 408.
+        self._deadline = threading.Timer(self.server.request_deadline, self._expire)
+        self._deadline.daemon = True
+        self._deadline.start()
+
+    def _expire(self) -> None:
+        self._expired = True
+        with contextlib.suppress(OSError):
+            self.connection.shutdown(socket.SHUT_RD)
+
+    def _received(self) -> None:
+        self._deadline.cancel()
+        if self._expired:
+            raise _RequestError(408, f"request not received in full within {self.server.request_deadline:g} s")
+
+    def handle(self) -> None:
+        try:
+            super().handle()
+            if self._expired and not self._answered:
+                self._error(408, f"request not received in full within {self.server.request_deadline:g} s")
+        except OSError:
+            pass  # the client went away: nobody to answer
+        finally:
+            self._deadline.cancel()
+
+    def send_error(self, code: int, message: str | None = None, explain: str | None = None) -> None:
+        # The standard library's own refusals (bad request line, headers too long, a method with no do_X)
+        # answer in the API's JSON form, not an HTML page.
+        self.close_connection = True
+        if code == HTTPStatus.NOT_IMPLEMENTED:
+            self._error(405, f"method {self.command[:20]!r} is not allowed (GET, HEAD, POST)",
+                        {"Allow": "GET, HEAD, POST"})
+            return
+        self._error(int(code), message or HTTPStatus(code).phrase)
 
     def log_message(self, format: str, *args) -> None:  # noqa: A002 (the base class's name)
         if self.server.log:
             sys.stderr.write(f"upathfinder view: {self.address_string()} {format % args}\n")
 
     def _send(self, status: int, body: bytes, ctype: str, extra: dict | None = None) -> None:
+        self._answered = True
         self.send_response(status)
         self.send_header("Content-Type", ctype)
         self.send_header("Content-Length", str(len(body)))
@@ -75,22 +199,29 @@ class _Handler(BaseHTTPRequestHandler):
     def _json(self, status: int, obj: dict) -> None:
         self._send(status, json.dumps(obj, allow_nan=False).encode(), "application/json")
 
-    def _error(self, status: int, message: str) -> None:
-        self._json(status, {"error": " ".join(str(message).split())})
+    def _error(self, status: int, message: str, extra: dict | None = None) -> None:
+        self._send(status, json.dumps({"error": " ".join(str(message).split())}).encode(), "application/json",
+                   extra)
 
     def _host_ok(self) -> bool:
         # On loopback, a Host other than this machine's names means a page elsewhere reached us through DNS
         # rebinding: refuse it, so no other site can read the viewer's answers.
-        if not self.server.loopback:
-            return True
-        host = (self.headers.get("Host") or "").rsplit(":", 1)[0].strip("[]").lower()
-        if host in ("localhost", "::1") or host.startswith("127."):
+        if not self.server.loopback or host_allowed(self.headers.get("Host"), self.server.server_address[0]):
             return True
         self._error(400, "unexpected Host header (the viewer answers to localhost / 127.0.0.1 only)")
         return False
 
+    def _start(self, has_body: bool) -> bool:
+        # Headers that ended because the deadline shut reading down are a cut request, whatever they hold.
+        if not has_body:
+            self._deadline.cancel()
+        if self._expired:
+            self._error(408, f"request not received in full within {self.server.request_deadline:g} s")
+            return False
+        return self._host_ok()
+
     def do_GET(self) -> None:
-        if not self._host_ok():
+        if not self._start(has_body=False):
             return
         path = urlsplit(self.path).path
         if path in self.server.static:
@@ -109,22 +240,31 @@ class _Handler(BaseHTTPRequestHandler):
         ctype = self.headers.get("Content-Type", "").split(";")[0].strip().lower()
         if ctype != "application/json":
             raise InputError("Content-Type must be application/json")
-        length = self.headers.get("Content-Length")
-        if length is None or not length.isdigit():
-            raise InputError("request needs a Content-Length")
-        if int(length) > MAX_BODY:
-            raise InputError(f"request body of {length} bytes is over the limit of {MAX_BODY} bytes")
-        raw = self.rfile.read(int(length))
+        lengths = self.headers.get_all("Content-Length") or []
+        if len(lengths) != 1 or not _LENGTH_RE.fullmatch(lengths[0].strip()):
+            raise InputError("request needs one Content-Length of ASCII digits")
+        length = int(lengths[0])
+        if length > MAX_BODY:
+            raise _RequestError(413, f"request body of {length} bytes is over the limit of {MAX_BODY} bytes")
         try:
-            req = json.loads(raw)
-        except (UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise InputError(f"malformed JSON: {e}") from None
+            raw = self.rfile.read(length)
+        except TimeoutError:
+            self._expired = True
+        self._received()
+        if len(raw) != length:
+            raise InputError(f"request body has {len(raw)} bytes, its Content-Length says {length}")
+        if not _depth_ok(raw, MAX_DEPTH):
+            raise InputError(f"malformed JSON: nested deeper than {MAX_DEPTH} levels")
+        try:
+            req = json.loads(raw, parse_constant=_no_constant)
+        except (UnicodeDecodeError, ValueError, RecursionError) as e:  # ValueError: also an int of 5000 digits
+            raise InputError(f"malformed JSON: {str(e)[:200]}") from None
         if not isinstance(req, dict):
             raise InputError("request body must be a JSON object")
         return req
 
     def do_POST(self) -> None:
-        if not self._host_ok():
+        if not self._start(has_body=True):
             return
         path = urlsplit(self.path).path
         handler = _POST.get(path)
@@ -133,9 +273,12 @@ class _Handler(BaseHTTPRequestHandler):
             return
         try:
             req = self._body()
-            with self.server.compute:
+            with self.server.slot(self):
                 out = handler(self.server.data, req)
-        except UPathError as e:
+        except _RequestError as e:
+            self._error(e.status, str(e), {"Retry-After": "5"} if e.status == 503 else None)
+            return
+        except (UPathError, OverflowError) as e:  # OverflowError: a number too large for an array index
             self._error(400, str(e))
             return
         except Exception as e:  # a bug must still answer one line, and the server must keep serving
@@ -161,17 +304,50 @@ class ViewServer(ThreadingHTTPServer):
     # Handler threads are joined on close, so a stopped server leaves no thread behind.
     daemon_threads = False
     block_on_close = True
+    request_queue_size = BACKLOG
 
-    def __init__(self, address: tuple[str, int], data: api.ViewData, log: bool = False, workers: int = 2):
+    def __init__(self, address: tuple[str, int], data: api.ViewData, log: bool = False, workers: int = 2,
+                 request_deadline: float = REQUEST_DEADLINE_S, max_waiting: int = MAX_WAITING):
         super().__init__(address, _Handler)
         self.data = data
         self.log = log
         self.static = _load_static()
         # Searches and predictions are CPU-bound: run a few at a time and let the other requests wait.
+        self.workers = workers
         self.compute = threading.BoundedSemaphore(workers)
+        self.request_deadline = float(request_deadline)
+        self.max_waiting = int(max_waiting)
+        self._waiting = 0
+        self._waiting_lock = threading.Lock()
         host, port = self.server_address[:2]
         self.loopback = is_loopback(host)
         self.url = f"http://{'[' + host + ']' if ':' in host else host}:{port}/"
+
+    @contextlib.contextmanager
+    def slot(self, handler: _Handler) -> Iterator[None]:
+        """Hold one of the ``workers`` compute slots; a request that has to wait says so in ``--log``, and
+        one over ``max_waiting`` waiting, or waiting past ``QUEUE_TIMEOUT_S``, is refused with 503."""
+        if not self.compute.acquire(blocking=False):
+            with self._waiting_lock:
+                if self._waiting >= self.max_waiting:
+                    raise _RequestError(503, f"busy: {self._waiting} requests already wait for the "
+                                             f"{self.workers} compute slots; retry later")
+                self._waiting += 1
+                waiting = self._waiting
+            handler.log_message("queued: %d waiting for the %d compute slots", waiting, self.workers)
+            t0 = time.monotonic()
+            try:
+                got = self.compute.acquire(timeout=QUEUE_TIMEOUT_S)
+            finally:
+                with self._waiting_lock:
+                    self._waiting -= 1
+            if not got:
+                raise _RequestError(503, f"busy: no compute slot free within {QUEUE_TIMEOUT_S:g} s; retry later")
+            handler.log_message("dequeued after %.2f s", time.monotonic() - t0)
+        try:
+            yield
+        finally:
+            self.compute.release()
 
 
 def make_server(data: api.ViewData, host: str = "127.0.0.1", port: int = 8765, log: bool = False) -> ViewServer:
