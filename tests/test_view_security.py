@@ -149,7 +149,7 @@ def test_no_host_header_is_refused(srv):
 
 def _post_raw(body: bytes, length: str | None = None):
     head = (f"POST /api/plan HTTP/1.0\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
-            f"Content-Length: {len(body) if length is None else length}\r\n\r\n").encode("utf-8")
+            f"Content-Length: {len(body) if length is None else length}\r\n\r\n").encode()
     return head + body
 
 
