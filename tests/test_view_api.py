@@ -260,8 +260,19 @@ def test_view_command_serves_says_where_and_stops_on_ctrl_c(world, host):
     finally:
         p.send_signal(signal.SIGINT)
         out, err = p.communicate(timeout=300)
-    assert p.returncode == 0
+    assert p.returncode == 130 and err.strip().splitlines()[-1] == "upathfinder: interrupted"
     assert ("not only on this machine" in err) == (host != "127.0.0.1")
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
+def test_view_command_exits_with_the_signal_status(sig, code):
+    p, line = _serve([])
+    try:
+        assert "serving on http://" in line, line
+    finally:
+        p.send_signal(sig)
+        out, err = p.communicate(timeout=300)
+    assert p.returncode == code and err.strip() == f"upathfinder: terminated by {signal.Signals(sig).name}"
 
 
 def test_view_command_rejects_a_map_over_the_limit(tmp_path, capsys):

@@ -55,9 +55,7 @@ def run(args: argparse.Namespace) -> int:
               "reach this address can use the viewer", file=sys.stderr)
     print(f"upathfinder view: serving on {server.url} (Ctrl-C to stop)", flush=True)
     try:
-        server.serve_forever()
-    except KeyboardInterrupt:
-        print("upathfinder view: stopped", file=sys.stderr)
+        server.serve_forever()  # returns only by Ctrl-C or a signal: main prints the line and exits 130 / 128+N
     finally:
-        server.server_close()
+        server.server_close()  # requests in flight finish (each is bounded by its deadline)
     return 0
