@@ -67,6 +67,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     r = p.add_argument_group("run")
     r.add_argument("--out", required=True, help="output directory")
     r.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace the run OUT holds (without it or --resume, an OUT holding a run is refused)")
     r.add_argument("--device", help="cpu | cuda | cuda:N | auto (default auto)")
     r.add_argument("--bf16", dest="bf16", action="store_true",
                    help="bf16 autocast (default: on where native, i.e. GPUs and CPUs with AMX or AVX512-BF16)")
@@ -117,4 +119,12 @@ def run(args: argparse.Namespace) -> int:
 
     summary = train(config_from_args(args))
     print(json.dumps(summary), file=sys.stdout)
+    if summary.get("signal") is not None:  # stopped by a signal after checkpointing: exit with its status
+        import signal
+
+        from upathfinder.procs import Terminated
+
+        if summary["signal"] == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise Terminated(summary["signal"])
     return 0

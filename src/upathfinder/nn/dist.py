@@ -11,6 +11,7 @@ import torch
 import torch.distributed as dist
 
 from upathfinder.nn.infer import resolve_device
+from upathfinder.procs import Terminated
 
 __all__: list[str] = []
 
@@ -71,26 +72,39 @@ class _Dist:
 
 
 class _GracefulStop:
-    """SIGTERM (``kill PID``, torchrun shutdown) asks the loop to stop after the current step, checkpoint and
-    write weights; a second SIGTERM aborts at once. SIGINT keeps its default (it also reaches DataLoader workers)."""
+    """SIGTERM (``kill PID``, torchrun shutdown), SIGHUP and SIGINT (Ctrl-C) ask the loop to stop after the current
+    step, checkpoint and write weights; ``signum`` records which came first, and the command then exits with its
+    status (130 / 128 + N). A second signal aborts at once. DataLoader workers ignore SIGINT
+    (:func:`ignore_sigint`), so a terminal's Ctrl-C reaches only this process."""
+
+    SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGINT") if hasattr(signal, n))
 
     def __init__(self):
         self.hit = False
-        self._old = None
+        self.signum: int | None = None
+        self._old: dict = {}
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGTERM, self._handler)
+            self._old = {s: signal.signal(s, self._handler) for s in self.SIGNALS}
         return self
 
     def _handler(self, signum, frame):
         if self.hit:
-            raise KeyboardInterrupt("second SIGTERM")
-        self.hit = True
-        print("[train] SIGTERM: stopping after this step (checkpoint + weights); send again to abort",
-              file=sys.stderr, flush=True)
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            raise Terminated(signum)
+        self.hit, self.signum = True, int(signum)
+        print(f"[train] {signal.Signals(signum).name}: stopping after this step (checkpoint + weights); "
+              "send again to abort", file=sys.stderr, flush=True)
 
     def __exit__(self, *exc):
-        if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
+        for s, h in self._old.items():
+            signal.signal(s, h)
         return False
+
+
+def ignore_sigint(worker_id: int) -> None:
+    """``worker_init_fn`` of the training DataLoader: Ctrl-C is the trainer's to handle (it checkpoints and
+    stops the workers); a worker that died of it would turn a clean stop into a crash."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -62,9 +62,10 @@ from upathfinder.nn.checkpoint import (
     load_checkpoint,
 )
 from upathfinder.nn.data import BatchDataset, rank_batches
-from upathfinder.nn.dist import _Dist, _GracefulStop
+from upathfinder.nn.dist import _Dist, _GracefulStop, ignore_sigint
 from upathfinder.nn.infer import autocast_context, cpu_has_native_bf16
 from upathfinder.nn.model import UPathNet, count_parameters, from_transpath
+from upathfinder.nn.preflight import RUN_FILES, clear_run, preflight
 from upathfinder.nn.probe import make_probe, run_probe
 from upathfinder.nn.train_config import PRECISION_FIELDS, RUN_CONTROL_FIELDS, TrainConfig, default_lr
 from upathfinder.nn.validate import _Validator, cf_loss, masked_l2
@@ -88,6 +89,7 @@ def _loader(ds: BatchDataset, batches: list[list[int]], workers: int, pin: bool)
     return torch.utils.data.DataLoader(ds, batch_size=None, sampler=batches, num_workers=workers,
                                        pin_memory=pin, persistent_workers=False,
                                        prefetch_factor=4 if workers > 0 else None,
+                                       worker_init_fn=ignore_sigint if workers > 0 else None,
                                        generator=torch.Generator().manual_seed(0))
 
 
@@ -119,6 +121,7 @@ def train(cfg: TrainConfig) -> dict:
         2
     """
     t_start = time.perf_counter()
+    preflight(cfg)  # everything that can be refused without training is refused here, before OUT is touched
     out = Path(cfg.out)
     ckpt_path = out / CHECKPOINT
     dd = _Dist(cfg.device)
@@ -127,6 +130,7 @@ def train(cfg: TrainConfig) -> dict:
         cfg = replace(cfg, bf16=cfg.resolved_bf16(device))
     stopper = _GracefulStop().__enter__()
     created = False  # set once this run made OUT: a failure before its first checkpoint removes it again
+    made: list[str] = []  # run files this run wrote into an OUT it did not make: removed on the same failure
     try:
         if cfg.batch_size % dd.world:
             raise InputError(f"batch_size={cfg.batch_size} is not divisible by the world size {dd.world}")
@@ -271,6 +275,9 @@ def train(cfg: TrainConfig) -> dict:
             _log("WARNING: --bf16 on a CPU without AVX512-BF16/AMX: bf16 is emulated and much slower than "
                  "fp32 (measured ~12x on an AVX2 machine for this network); drop --bf16 on this machine")
         if dd.main:
+            if cfg.overwrite:  # only now: a run refused during the set-up above leaves the old run whole
+                _log(f"--overwrite: replacing {', '.join(clear_run(out)) or 'nothing'} in {out}")
+            made = [n for n in RUN_FILES if not (out / n).exists()]
             conf = json.dumps({"train": cfg.to_dict(), "run": info}, indent=2)
             (out / "config.json").write_text(conf + "\n")
             _log(f"{count_parameters(model):,} parameters, device {device} x{dd.world}, global batch "
@@ -399,6 +406,8 @@ def train(cfg: TrainConfig) -> dict:
         summary = {"event": "end", "step": step, "total_steps": total_steps, "samples": samples_seen,
                    "best_val": best, "stop": stop_reason, "elapsed_s": elapsed(),
                    "weights_sha256": weights_digest(model), **last_val}
+        if stopper.signum is not None:
+            summary["signal"] = stopper.signum  # the command exits with its status, after this checkpoint
         write(summary)
         if metrics is not None:
             metrics.close()
@@ -409,6 +418,9 @@ def train(cfg: TrainConfig) -> dict:
     except BaseException:
         if created and not (out / CHECKPOINT).exists():
             shutil.rmtree(out, ignore_errors=True)  # no half-filled folder from a run that never checkpointed
+        elif not (out / CHECKPOINT).exists():
+            for name in made:
+                (out / name).unlink(missing_ok=True)
         raise
     finally:
         stopper.__exit__(None, None, None)

@@ -14,7 +14,7 @@ __all__ = ["TrainConfig", "default_lr", "RUN_CONTROL_FIELDS", "PRECISION_FIELDS"
 
 
 #: Fields that may differ between a run and its resumption (they do not change what is computed).
-RUN_CONTROL_FIELDS = frozenset({"out", "resume", "device", "num_workers", "checkpoint_every_s", "progress",
+RUN_CONTROL_FIELDS = frozenset({"out", "resume", "overwrite", "device", "num_workers", "checkpoint_every_s", "progress",
                                 "channels_last", "threads", "probe_suite", "probe_per_topology", "probe_tasks",
                                 "probe_min_saving",
                                 "time_budget_s", "budget_mode", "log_every_steps"})
@@ -108,6 +108,8 @@ class TrainConfig:
     budget_mode: str = _h("'fit': size the schedule to the budget from measured step time; 'stop': only stop",
                           "fit")
     resume: bool = _h("continue from OUT/checkpoint.pt", False)
+    overwrite: bool = _h("replace the run OUT holds (its checkpoint, weights, config and metrics; other files stay); "
+                         "without it (or resume) an OUT holding a run is refused", False)
     progress: bool = _h("show a progress bar", True)
 
     def __post_init__(self) -> None:

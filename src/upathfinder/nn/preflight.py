@@ -1,0 +1,90 @@
+"""What a training run checks before it writes anything, and the files that make a folder hold a run.
+
+:func:`preflight` runs at the start of :func:`upathfinder.nn.train.train`, before the output folder is made: a
+bad size for the architecture, a missing warm start, an unavailable device, or an ``out`` that already holds
+a run (without ``resume`` or ``overwrite``) fails there with one line, and nothing is created or replaced.
+
+Example:
+    >>> import tempfile
+    >>> from upathfinder.nn.train_config import TrainConfig
+    >>> preflight(TrainConfig(out=tempfile.mkdtemp(), size=16, stages=1, device="cpu"))
+    >>> preflight(TrainConfig(out=tempfile.mkdtemp(), size=63, stages=1, device="cpu"))
+    Traceback (most recent call last):
+    ...
+    upathfinder.errors.InputError: --size 63 is not a multiple of 2**stages = 2 (stages 1): use e.g. --size 62 or 64
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from pathlib import Path
+
+from upathfinder.errors import InputError
+from upathfinder.nn.checkpoint import CHECKPOINT
+
+__all__ = ["RUN_FILES", "run_files", "preflight", "clear_run"]
+
+#: The files a run writes into its folder (:mod:`upathfinder.nn.train`): a folder holding any of them holds a run.
+RUN_FILES = (CHECKPOINT, "config.json", "metrics.jsonl", "best.safetensors", "best.json", "last.safetensors",
+             "last.json", "best-plan.safetensors", "best-plan.json")
+
+
+def run_files(out: str | os.PathLike) -> list[str]:
+    """The run files present in ``out`` (empty when it is missing or holds no run).
+
+    Example:
+        >>> run_files("/nonexistent")
+        []
+    """
+    p = Path(out)
+    return [n for n in RUN_FILES if (p / n).exists()] if p.is_dir() else []
+
+
+def preflight(cfg) -> None:
+    """Refuse a run that would fail after writing, or would replace a run that was not meant to be replaced.
+
+    Raises:
+        InputError: size and stages do not fit, ``out`` holds a run and neither ``resume`` (with a checkpoint)
+            nor ``overwrite`` is set, both are set, or the device is unavailable.
+        WeightsError: the warm start's weights are missing or have no sidecar.
+    """
+    stages = cfg.resolved_stages()
+    m = 2 ** stages
+    if cfg.size % m:
+        lo, hi = cfg.size // m * m, (cfg.size // m + 1) * m
+        fix = f"use e.g. --size {lo} or {hi}" if lo else f"use --size {hi} or fewer --stages"
+        raise InputError(f"--size {cfg.size} is not a multiple of 2**stages = {m} (stages {stages}): {fix}")
+    overwrite = cfg.overwrite
+    if cfg.resume and overwrite:
+        raise InputError("--resume and --overwrite contradict each other: continue the run or replace it")
+    present = run_files(cfg.out)
+    if present and not overwrite and not (cfg.resume and CHECKPOINT in present):
+        held = ", ".join(present[:4])
+        if cfg.resume:
+            raise InputError(f"--out {cfg.out}: --resume, but it holds no {CHECKPOINT}, only {held} (a run that "
+                             f"never checkpointed); pass --overwrite to replace it")
+        cont = "--resume to continue it, or " if CHECKPOINT in present else ""
+        raise InputError(f"--out {cfg.out}: holds a run ({held}); pass {cont}--overwrite to replace it, or "
+                         f"choose another --out")
+    from upathfinder.nn.infer import resolve_device
+
+    resolve_device(cfg.device)
+    if cfg.warm_start and cfg.warm_start != "transpath":
+        from upathfinder.nn.weights import read_meta
+
+        read_meta(cfg.warm_start)
+
+
+def clear_run(out: str | os.PathLike) -> list[str]:
+    """Remove the run files of ``out`` (``overwrite``); other files in it are left alone. Returns their names.
+
+    Example:
+        >>> clear_run("/nonexistent")
+        []
+    """
+    gone = run_files(out)
+    for name in gone:
+        with contextlib.suppress(FileNotFoundError):
+            (Path(out) / name).unlink()
+    return gone
