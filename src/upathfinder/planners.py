@@ -20,6 +20,7 @@ from upathfinder.core.dijkstra import CF_FLOOR, dijkstra_batch
 from upathfinder.core.focal import bounded_astar, bounded_batch, check_bound, focal_batch, focal_search
 from upathfinder.core.grid import Diagonal, check_cell, check_grid, octile_batch
 from upathfinder.core.result import SearchResult
+from upathfinder.devices import check_device
 from upathfinder.errors import InputError
 
 __all__ = ["Planner", "AStarPlanner", "OraclePlanner", "LearnedPlanner", "HeuristicPlanner", "GuidedPlanner",
@@ -228,6 +229,7 @@ class LearnedPlanner(Planner):
 
     def __post_init__(self):
         self.learned = True
+        check_device(self.device)  # the syntax now; availability when the weights load (nn.infer.resolve_device)
 
     def warm_up(self) -> None:
         """Load the weights now (so that the first ``plan_timed`` measures prediction, not loading)."""
@@ -341,12 +343,14 @@ def get_planner(name: str, *, device: str = "cpu", fast: bool = False, backend: 
         backend: inference backend for learned planners (``auto``, ``torch``, ``torch-bf16``, ``onnxruntime``).
 
     Raises:
-        InputError: unknown name, missing or non-numeric W or B, W or B below 1.
+        InputError: unknown name, missing or non-numeric W or B, W or B below 1, a device that is not
+            ``cpu``, ``cuda[:N]``, ``mps`` or ``auto`` (whether it is there is checked when weights load).
 
     Example:
         >>> get_planner("wastar:2").weight, get_planner("focal:1.05").bound
         (2.0, 1.05)
     """
+    check_device(device)  # for every name: a bad --device reads the same whether or not a network uses it
     kind, _, arg = name.partition(":")
     kind = kind.strip().lower()
     if kind == "astar" and not arg:

@@ -23,14 +23,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--size", type=int, default=64,
                    help="map side used to trace (default 64; the graph takes any multiple of 2**stages)")
     p.add_argument("--check", action="store_true",
-                   help="after writing, run onnxruntime on random maps and compare with torch")
+                   help="after writing, run onnxruntime on random maps and compare with torch; exit 1 when the "
+                        "largest difference is over 1e-4 or not finite")
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    from upathfinder.nn.export import export_onnx, read_sidecar
+#: Largest ``--check`` difference accepted (measured < 1e-5, docs/onnx.md): over it, or not finite, fails.
+CHECK_TOLERANCE = 1e-4
 
-    path = export_onnx(args.weights, args.onnx, size=args.size)
+
+def run(args: argparse.Namespace) -> int:
+    import math
+    import sys
+
+    from upathfinder.cli.common import output_file
+    from upathfinder.errors import InputError
+
+    # Before ~20 s of tracing: the place to write, and the size the network can take (after reading the
+    # weights' sidecar only).
+    if not str(args.onnx).endswith(".onnx"):
+        raise InputError(f"--onnx {args.onnx}: the output file must end in .onnx")
+    output_file(args.onnx, "--onnx")
+    output_file(str(args.onnx)[: -len(".onnx")] + ".json", "--onnx (its .json sidecar)")
+    from upathfinder.nn.export import check_export_size, export_onnx, read_sidecar
+    from upathfinder.nn.weights import load_model
+
+    net = load_model(args.weights)
+    check_export_size(args.size, net.config.stages)
+    path = export_onnx(net, args.onnx, size=args.size, weights_name=args.weights)
     side = read_sidecar(path)
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB) and {path.with_suffix('.json')}: "
           f"weights {side['weights_name'] or side['weights']}, opset {side['opset']}, "
@@ -38,6 +58,10 @@ def run(args: argparse.Namespace) -> int:
     if args.check:
         from upathfinder.nn.export import check_onnx
 
-        err = check_onnx(path, args.weights, size=args.size)
+        err = check_onnx(path, net, size=args.size)
         print(f"onnxruntime vs torch on random maps at {args.size}x{args.size}: max |diff| {err:.2e}")
+        if not math.isfinite(err) or err > CHECK_TOLERANCE:
+            print(f"upathfinder: export --check failed: max |diff| {err:.2e} is "
+                  f"{'not finite' if not math.isfinite(err) else f'over {CHECK_TOLERANCE:g}'}", file=sys.stderr)
+            return 1
     return 0

@@ -27,12 +27,12 @@ from __future__ import annotations
 import datetime as _dt
 import math
 import os
-import re
 import time
 from collections.abc import Sequence
 
 import numpy as np
 
+from upathfinder.devices import check_device
 from upathfinder.errors import InputError
 from upathfinder.eval.checks import check_suite
 from upathfinder.eval.metrics import keep_mask
@@ -48,7 +48,6 @@ __all__ = ["PlannerRun", "EvalResult", "Evaluator", "evaluate", "run_planners", 
 
 _BLOCK_BYTES = 64 << 20  # heuristic maps per block: bounds memory (20k tasks of 128x128 would be 2.6 GB)
 _BLOCK_TASKS = 512  # ... and keeps the progress bar moving while a slow network predicts
-_DEVICE_RE = re.compile(r"^(cpu|auto|cuda(:\d+)?|mps)$")
 
 
 
@@ -210,8 +209,7 @@ def prepare_planners(planners: Sequence[str | Planner] | str | Planner, *, devic
         >>> [p.name for p in prepare_planners(["astar", "wastar:2"])]
         ['astar', 'wastar:2']
     """
-    if not isinstance(device, str) or not _DEVICE_RE.match(device):
-        raise InputError(f"device must be cpu, cuda or cuda:N, got {device!r}")
+    check_device(device)
     from upathfinder.eval.bounds import share_guides
 
     out = _parse_planners(planners, device, fast, backend)

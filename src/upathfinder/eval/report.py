@@ -77,7 +77,6 @@ def run_report(suite: str | os.PathLike = "upf64", out_dir: str | os.PathLike = 
         raise InputError(f"timing tasks must be >= 1, got {timing_tasks!r}")
     s, where = resolve_suite(suite, per_topology)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
     shipped = _shipped_upath()
     missing = [m for m in EXPECTED_UPATH if m not in shipped]
@@ -103,6 +102,7 @@ def run_report(suite: str | os.PathLike = "upf64", out_dir: str | os.PathLike = 
             raise InputError(f"{where}: no task passes the keep rule (A* cost >= 1.05 h_oct, start != goal)")
         timing = _timing(ev, result, plist, bs_list, timing_tasks, device)
         bounds = None if guide is None else equal_bound(ev, result, guide, batch_size=batch_size)
+    out.mkdir(parents=True, exist_ok=True)  # only now: a refused planner, device or an interrupted run leaves none
     fig1, fig1_tasks = _fig1(result, plist, out)
     doc = _Doc(result, plist, table, timing, out, notes, missing)
     doc.bounds, doc.bounds_note = bounds, bounds_note

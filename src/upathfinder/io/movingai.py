@@ -5,6 +5,7 @@ Moving AI writes cells as (x, y) = (col, row); upathfinder uses (row, col). The 
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,13 +38,15 @@ def _lines(path: Path) -> list[str]:
 def read_map(path: str | os.PathLike) -> np.ndarray:
     """Read a Moving AI ``.map`` file.
 
-    Passable: ``.``, ``G``, ``S``; blocked: ``@``, ``O``, ``T``, ``W``.
+    Passable: ``.``, ``G``, ``S``; blocked: ``@``, ``O``, ``T``, ``W``. The header is ``type octile``,
+    ``height H`` and ``width W`` (any order, each exactly once), then ``map``.
 
     Returns:
         bool (height, width), True = obstacle, row 0 = the first map line.
 
     Raises:
-        FormatError: naming the file and line (bad header, short/long rows, unknown characters).
+        FormatError: naming the file and line (a missing, repeated or unknown header line, a type other than
+            octile, short/long rows, unknown characters).
 
     Example:
         >>> import tempfile, os
@@ -64,10 +67,18 @@ def read_map(path: str | os.PathLike) -> np.ndarray:
             if len(parts) != 2 or parts[0].lower() not in expected:
                 raise FormatError(f"{path}:{i + 1}: bad header line {line!r} (expected 'type', 'height', "
                                   "'width' lines, then 'map')")
-            header[parts[0].lower()] = parts[1]
+            key = parts[0].lower()
+            if key in header:  # two heights: which one did the author mean? Refuse rather than guess.
+                raise FormatError(f"{path}:{i + 1}: second '{key}' line in the header ({line!r})")
+            header[key] = parts[1]
         i += 1
     if i == len(lines):
         raise FormatError(f"{path}: no 'map' line: not a Moving AI map file")
+    if "type" not in header:
+        raise FormatError(f"{path}: header has no 'type' line (Moving AI maps start with 'type octile')")
+    if header["type"].lower() != "octile":
+        raise FormatError(f"{path}: map type {header['type']!r} is not supported (only 'octile', the Moving AI "
+                          "grid type)")
     for key in ("height", "width"):
         if key not in header:
             raise FormatError(f"{path}: header has no '{key}' line")
@@ -155,7 +166,7 @@ def read_scen(path: str | os.PathLike) -> list[Scenario]:
     Columns: bucket, map, width, height, start x, start y, goal x, goal y, optimal length.
 
     Raises:
-        FormatError: naming the file and line.
+        FormatError: naming the file and line (also a length that is not a finite number: ``nan``, ``inf``).
     """
     path = Path(path)
     lines = _lines(path)
@@ -180,7 +191,9 @@ def read_scen(path: str | os.PathLike) -> list[Scenario]:
         for name, x, y in (("start", sx, sy), ("goal", gx, gy)):
             if not (0 <= x < width and 0 <= y < height):
                 raise FormatError(f"{path}:{n}: {name} ({x}, {y}) outside the {width}x{height} map")
-        if not length >= 0:
+        if not math.isfinite(length):
+            raise FormatError(f"{path}:{n}: optimal length {cols[8]!r} is not a finite number")
+        if length < 0:
             raise FormatError(f"{path}:{n}: negative optimal length {cols[8]!r}")
         decimals = len(cols[8].strip().partition(".")[2])
         out.append(Scenario(bucket, cols[1].strip(), width, height, (sy, sx), (gy, gx), length, n, decimals))

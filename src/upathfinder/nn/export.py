@@ -34,8 +34,8 @@ from torch import nn
 from upathfinder.errors import InputError
 from upathfinder.io.atomic import atomic_write_bytes, atomic_write_text
 
-__all__ = ["export_onnx", "onnx_bytes", "graph_model", "read_sidecar", "check_onnx", "random_maps", "OPSET",
-           "SIDECAR_FORMAT"]
+__all__ = ["export_onnx", "onnx_bytes", "check_export_size", "graph_model", "read_sidecar", "check_onnx",
+           "random_maps", "OPSET", "SIDECAR_FORMAT"]
 
 OPSET = 18
 SIDECAR_FORMAT = "upathfinder-onnx"
@@ -91,6 +91,26 @@ def _load(model):
     return model
 
 
+def check_export_size(size: object, stages: int) -> int:
+    """Refuse a trace size the network cannot take (not a positive multiple of ``2 ** stages``); returns
+    ``2 ** stages``.
+
+    Example:
+        >>> check_export_size(60, 3)
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: export size 60 is not a positive multiple of 2**stages = 8 (the smallest is 8; \
+e.g. 56 or 64)
+    """
+    m = 2 ** int(stages)
+    if isinstance(size, bool) or not isinstance(size, int | np.integer) or size < m or size % m:
+        near = "" if not isinstance(size, int | np.integer) or size < m else \
+            f"; e.g. {int(size) // m * m} or {(int(size) // m + 1) * m}"
+        raise InputError(f"export size {size!r} is not a positive multiple of 2**stages = {m} "
+                         f"(the smallest is {m}{near})")
+    return m
+
+
 def onnx_bytes(model, size: int = 64) -> bytes:
     """The serialised ONNX graph of ``model`` (a UPathNet or a weights name), traced at ``size`` x ``size``.
 
@@ -110,9 +130,7 @@ def onnx_bytes(model, size: int = 64) -> bytes:
         True
     """
     model = _load(model)
-    m = 2 ** model.config.stages
-    if isinstance(size, bool) or int(size) != size or size < m or size % m:
-        raise InputError(f"export size {size!r} is not a positive multiple of 2**stages = {m}")
+    m = check_export_size(size, model.config.stages)
     try:
         import onnx  # noqa: F401
         import onnxscript  # noqa: F401
@@ -233,7 +251,8 @@ def random_maps(n: int, size: int, seed: int = 0, density: float = 0.3):
 
 
 def check_onnx(path: str | os.PathLike, model, size: int = 64, n: int = 3, seed: int = 0) -> float:
-    """Max absolute difference between onnxruntime on ``path`` and fp32 torch on ``n`` random maps.
+    """Max absolute difference between onnxruntime on ``path`` and fp32 torch on ``n`` random maps (``inf``
+    when either gives a non-finite value).
 
     Example:
         >>> check_onnx("cf.onnx", "upath") < 1e-5  # doctest: +SKIP
@@ -249,4 +268,6 @@ def check_onnx(path: str | os.PathLike, model, size: int = 64, n: int = 3, seed:
     y = sess.run(["cf"], {"map": x})[0]
     with torch.inference_mode():
         ref = net(torch.from_numpy(x)).numpy()
-    return float(np.abs(y - ref).max())
+    diff = np.abs(y.astype(np.float64) - ref.astype(np.float64))
+    # NaN would vanish in max() comparisons downstream: any non-finite output is an infinite difference.
+    return float(diff.max()) if np.isfinite(diff).all() else float("inf")

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from upathfinder.dataset import make_input
+from upathfinder.devices import check_device
 from upathfinder.errors import InputError
 
 __all__ = ["predict_cf", "make_input", "pad_to_multiple", "resolve_device", "autocast_context",
@@ -46,7 +47,10 @@ def cpu_has_native_bf16() -> bool | None:
 
 
 def resolve_device(device: str | torch.device = "cpu") -> torch.device:
-    """``"auto"`` -> cuda if available else cpu; otherwise ``torch.device(device)`` (checked to exist).
+    """``"auto"`` -> cuda if available else cpu; otherwise the named device, checked to exist here.
+
+    Every device string of the package passes here (or through :func:`upathfinder.devices.check_device`
+    first), so ``--device cuda`` on a CPU-only torch and ``--device bogus`` read the same in every command.
 
     Example:
         >>> resolve_device("cpu").type
@@ -54,15 +58,19 @@ def resolve_device(device: str | torch.device = "cpu") -> torch.device:
     """
     if isinstance(device, torch.device):
         d = device
-    elif device in (None, "auto"):
+    elif device is None or device == "auto":
         d = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     else:
-        try:
-            d = torch.device(device)
-        except (RuntimeError, TypeError) as e:
-            raise InputError(f"bad device {device!r} ({e})") from None
-    if d.type == "cuda" and not torch.cuda.is_available():
-        raise InputError(f"device {device!r} requested but CUDA is not available")
+        d = torch.device(check_device(device))
+    if d.type == "cuda":
+        if not torch.cuda.is_available():
+            build = "a CPU-only build" if torch.version.cuda is None else f"built for CUDA {torch.version.cuda}"
+            raise InputError(f"device {str(device)!r}: CUDA is not available (torch {torch.__version__}, {build}); "
+                             "use --device cpu")
+        if d.index is not None and d.index >= torch.cuda.device_count():
+            raise InputError(f"device {str(device)!r}: this machine has {torch.cuda.device_count()} CUDA device(s)")
+    if d.type == "mps" and not (hasattr(torch.backends, "mps") and torch.backends.mps.is_available()):
+        raise InputError(f"device {str(device)!r}: MPS is not available on this machine; use --device cpu")
     return d
 
 

@@ -77,6 +77,8 @@ class ModelConfig:
                              f"in_channels={self.in_channels} pos_size={self.pos_size}")
         if self.skip_gate and not self.skips:
             raise InputError("ModelConfig: skip_gate=True needs skips=True")
+        if not 0.0 <= self.dropout < 1.0:  # also NaN, which a sidecar's JSON can hold
+            raise InputError(f"ModelConfig: dropout={self.dropout} must be in [0, 1)")
 
     def to_dict(self) -> dict:
         """Plain JSON-able dict of every field.

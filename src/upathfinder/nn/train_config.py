@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass, field, fields
 
 import torch
 
+from upathfinder.devices import check_device
 from upathfinder.errors import InputError
 from upathfinder.nn.model import ModelConfig
 
@@ -127,8 +128,19 @@ class TrainConfig:
             raise InputError(f"TrainConfig: optimizer={self.optimizer!r} (use adam or adamw)")
         if self.budget_mode not in ("fit", "stop"):
             raise InputError(f"TrainConfig: budget_mode={self.budget_mode!r} (use fit or stop)")
-        if self.lr is not None and not self.lr > 0:
-            raise InputError(f"TrainConfig: lr={self.lr} must be > 0")
+        if self.lr is not None and not (math.isfinite(self.lr) and self.lr > 0):
+            raise InputError(f"TrainConfig: lr={self.lr} must be a finite number > 0")
+        for k in ("weight_decay", "grad_clip"):  # NaN fails every comparison: test for what is allowed
+            if not (math.isfinite(getattr(self, k)) and getattr(self, k) >= 0):
+                raise InputError(f"TrainConfig: {k}={getattr(self, k)} must be a finite number >= 0")
+        if not 0.0 < self.pct_start < 1.0:
+            raise InputError(f"TrainConfig: pct_start={self.pct_start} must be in (0, 1)")
+        if not self.checkpoint_every_s >= 0:
+            raise InputError(f"TrainConfig: checkpoint_every_s={self.checkpoint_every_s} must be >= 0 "
+                             "(0 = after every step)")
+        if self.num_workers < -1:
+            raise InputError(f"TrainConfig: num_workers={self.num_workers} must be >= 0 (or -1 = auto)")
+        check_device(self.device)
         if self.max_steps is not None and self.max_steps < 1:
             raise InputError(f"TrainConfig: max_steps={self.max_steps} must be >= 1")
         if self.time_budget_s is not None and not self.time_budget_s > 0:

@@ -33,6 +33,7 @@ import torch
 
 from upathfinder.errors import InputError, WeightsError
 from upathfinder.io.atomic import atomic_write_bytes
+from upathfinder.nn.infer import resolve_device
 from upathfinder.nn.model import ModelConfig, UPathNet
 
 __all__ = ["WEIGHTS_DIR", "ALIASES", "save_model", "load_model", "read_meta", "resolve", "list_shipped",
@@ -165,6 +166,7 @@ def load_model(path_or_name: str | os.PathLike, device: str | torch.device = "cp
     """
     from safetensors.torch import load
 
+    resolve_device(device)  # before reading: a device that is not there fails the same way for every file
     st_path = resolve(path_or_name)
     side = read_meta(path_or_name)
     try:
@@ -193,9 +195,14 @@ def load_model(path_or_name: str | os.PathLike, device: str | torch.device = "cp
         if tuple(v.shape) != tuple(own[k].shape):
             raise WeightsError(f"{st_path}: tensor {k!r} has shape {tuple(v.shape)}, architecture expects "
                                f"{tuple(own[k].shape)}")
+    for k, v in tensors.items():
+        if v.is_floating_point() and not bool(torch.isfinite(v).all()):
+            bad = int((~torch.isfinite(v)).sum())
+            raise WeightsError(f"{st_path}: tensor {k!r} holds {bad} non-finite value(s) (NaN or inf) of "
+                               f"{v.numel()}; the file is damaged or came from a diverged run")
     model.load_state_dict(tensors, strict=True)
     model.meta = side
-    return model.to(device).eval()
+    return model.to(resolve_device(device)).eval()
 
 
 def shipped_names() -> list[str]:
