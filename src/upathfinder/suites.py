@@ -25,7 +25,7 @@ from upathfinder.procs import stop_pool, worker_died, worker_init
 from upathfinder.progress import progress
 from upathfinder.tasks import DEFAULT_MAX_TRIES, make_task
 
-__all__ = ["build_suite", "NAMED_SUITES", "cache_dir", "named_suite_path", "ensure_named_suite"]
+__all__ = ["build_suite", "NAMED_SUITES", "cache_dir", "named_suite_path", "ensure_named_suite", "build_named_suite"]
 
 #: Named suites: the paper's UPF-64 and UPF-128 (10 topologies x 2,000 tasks, seed 0, squeeze).
 NAMED_SUITES: dict[str, dict[str, object]] = {
@@ -158,10 +158,29 @@ def ensure_named_suite(name: str, *, workers: int | None = None, show_progress: 
             return path
         except ValueError:
             pass  # damaged cache (e.g. an interrupted copy): rebuild below
-    spec = NAMED_SUITES[name]
-    if workers is None:
-        workers = max(1, min(8, os.cpu_count() or 1))
-    suite = build_suite(spec["topologies"], spec["size"], spec["per_topology"], spec["seed"],
-                        spec["diagonal"], workers=workers, show_progress=show_progress)
+    suite = build_named_suite(name, workers=workers, show_progress=show_progress)
     path.parent.mkdir(parents=True, exist_ok=True)
     return save_suite(suite, path)
+
+
+def build_named_suite(name: str, per_topology: int | None = None, *, workers: int | None = None,
+                      show_progress: bool = True) -> Suite:
+    """Build a named suite, or only its first ``per_topology`` tasks of each topology (not cached).
+
+    Task ``i`` of a topology is a pure function of (generator, size, seed, i) (:func:`upathfinder.tasks.make_task`),
+    so the first N tasks built alone are the first N of the full suite: a first ``--per-topology 5`` builds 50
+    tasks, not 20,000. ``workers`` defaults to the CPU count (at most 8).
+
+    Example:
+        >>> s = build_named_suite("upf64", per_topology=1, workers=1, show_progress=False)
+        >>> len(s), s.shape
+        (10, (64, 64))
+    """
+    spec = NAMED_SUITES.get(name)
+    if spec is None:
+        raise InputError(f"unknown named suite {name!r}; valid: {', '.join(NAMED_SUITES)}")
+    n = spec["per_topology"] if per_topology is None else min(int(per_topology), spec["per_topology"])
+    if workers is None:
+        workers = max(1, min(8, os.cpu_count() or 1))
+    return build_suite(spec["topologies"], spec["size"], n, spec["seed"], spec["diagonal"], workers=workers,
+                       show_progress=show_progress)

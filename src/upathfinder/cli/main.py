@@ -2,14 +2,17 @@
 
 Exit codes: 0 success, 1 a check that did not pass (``scen`` disagreement), 2 an error (one line
 ``upathfinder: error: ...``: bad input, a file-system error, a dead worker), 130 Ctrl-C, 128 + N a signal N
-(143 SIGTERM, 129 SIGHUP), 141 output pipe closed (``| head``), quietly.
+(143 SIGTERM, 129 SIGHUP), 141 output pipe closed (``| head``), quietly. A stdout closed before the start
+(``>&-``) is an error at the first write (one line, exit 2); a closed stderr silences the messages.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import importlib
+import io
 import os
 import sys
 
@@ -56,7 +59,28 @@ def _drop_stdout() -> None:
         os.close(fd)
 
 
+class _ClosedStdout(io.TextIOBase):
+    """Stands in for a stdout that was closed before we started (``>&-``): the first write fails as a write
+    to a closed descriptor would, so the command ends with one line, not a traceback about ``None``."""
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        raise OSError(errno.EBADF, "standard output is closed")
+
+
+def _guard_streams() -> None:
+    # Python sets sys.stdout / sys.stderr to None when the descriptor was closed at start; print() would then
+    # fall back to stdout for errors, or raise AttributeError.
+    if sys.stderr is None:
+        sys.stderr = open(os.devnull, "w")  # noqa: SIM115 - for the process's life: nothing can be said
+    if sys.stdout is None:
+        sys.stdout = _ClosedStdout()
+
+
 def main(argv: list[str] | None = None) -> int:
+    _guard_streams()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

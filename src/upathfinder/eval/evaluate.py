@@ -27,6 +27,7 @@ from __future__ import annotations
 import datetime as _dt
 import math
 import os
+import sys
 import time
 from collections.abc import Sequence
 
@@ -51,12 +52,16 @@ _BLOCK_TASKS = 512  # ... and keeps the progress bar moving while a slow network
 
 
 
-def resolve_suite(suite: Suite | str | os.PathLike, per_topology: int | None = None) -> tuple[Suite, str]:
+def resolve_suite(suite: Suite | str | os.PathLike, per_topology: int | None = None,
+                  progress: bool = True) -> tuple[Suite, str]:
     """A suite and the path it came from, from a :class:`Suite`, a named suite or a file.
 
     Args:
         suite: a Suite, ``"upf64"``/``"upf128"`` (built and cached on first use), or a ``.npz`` path.
-        per_topology: keep only the first N tasks of each topology.
+        per_topology: keep only the first N tasks of each topology. A named suite not cached yet is then built
+            only that far (the same tasks, see :func:`upathfinder.suites.build_named_suite`), and not cached.
+            An N over what the suite holds uses all of it and prints a one-line note on stderr.
+        progress: show the bar of a suite build.
 
     Raises:
         FormatError: the file is missing or not a valid suite.
@@ -70,18 +75,24 @@ def resolve_suite(suite: Suite | str | os.PathLike, per_topology: int | None = N
     if isinstance(suite, Suite):
         s, where = suite, suite.source or "<memory>"
     else:
-        from upathfinder.suites import NAMED_SUITES, ensure_named_suite
+        from upathfinder.suites import NAMED_SUITES, build_named_suite, ensure_named_suite, named_suite_path
 
         text = os.fspath(suite)
         if text in NAMED_SUITES and not os.path.exists(text):
-            where = str(ensure_named_suite(text))
+            if (per_topology is not None and per_topology < NAMED_SUITES[text]["per_topology"]
+                    and not named_suite_path(text).is_file()):
+                return build_named_suite(text, int(per_topology), show_progress=progress), text
+            where = str(ensure_named_suite(text, show_progress=progress))
         else:
             where = text
         s = load_suite(where)
     if per_topology is not None:
+        held = int(np.unique(s.topology, return_counts=True)[1].min()) if len(s) else 0
+        if per_topology > held:
+            print(f"upathfinder: note: --per-topology {per_topology} is more than the {held} tasks per topology "
+                  f"{where} holds: all of them are used", file=sys.stderr)
         s = s.select(per_topology=int(per_topology))
     return s, where
-
 
 
 # ----------------------------------------------------------------------------------------------- running
@@ -267,7 +278,7 @@ def evaluate(suite: Suite | str | os.PathLike, planners: Sequence[str | Planner]
     if per_topology is not None:
         per_topology = _check_int(per_topology, "per-topology (--per-topology)")
     plist = prepare_planners(planners, device=device, fast=fast, backend=backend)
-    s, where = resolve_suite(suite, per_topology)
+    s, where = resolve_suite(suite, per_topology, progress)
     with Evaluator(s, workers=workers, show_progress=progress) as ev:
         return run_planners(ev, plist, batch_size=batch_size, device=device, suite_path=where)
 

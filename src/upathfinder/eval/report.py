@@ -14,6 +14,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+from upathfinder.arglist import split_list
 from upathfinder.errors import InputError, UPathError
 from upathfinder.eval.bounds import equal_bound, share_guides
 from upathfinder.eval.evaluate import Evaluator, resolve_suite, run_planners
@@ -75,13 +76,13 @@ def run_report(suite: str | os.PathLike = "upf64", out_dir: str | os.PathLike = 
         raise InputError(f"batch size (--batch-size) must be an integer >= 1, got {batch_size!r}")
     if timing_tasks is not None and (isinstance(timing_tasks, bool) or int(timing_tasks) < 1):
         raise InputError(f"timing tasks must be >= 1, got {timing_tasks!r}")
-    s, where = resolve_suite(suite, per_topology)
+    s, where = resolve_suite(suite, per_topology, progress)
     out = Path(out_dir)
     notes: list[str] = []
     shipped = _shipped_upath()
     missing = [m for m in EXPECTED_UPATH if m not in shipped]
     if planners:
-        table = list(dict.fromkeys(p.strip() for item in planners for p in str(item).split(",") if p.strip()))
+        table = list(dict.fromkeys(p for item in planners for p in split_list(item, "--planners")))
         if "astar" not in table:
             table.insert(0, "astar")
         explicit = set(table)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from upathfinder.arglist import split_list
 from upathfinder.core.astar import astar
 from upathfinder.errors import InputError, UPathError
 from upathfinder.eval import figures
@@ -81,7 +82,7 @@ def _fig1(result: EvalResult, plist: list[Planner], out: Path) -> tuple[str | No
 
 def _check_batch_sizes(batch_sizes: Sequence[int] | str) -> list[int]:
     if isinstance(batch_sizes, str):
-        parts = [p for p in batch_sizes.replace(" ", "").split(",") if p]
+        parts = split_list(batch_sizes, "--batch-sizes")
         try:
             batch_sizes = [int(p) for p in parts]
         except ValueError:

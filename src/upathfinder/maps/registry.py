@@ -11,6 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from upathfinder.arglist import split_list
 from upathfinder.errors import InputError
 
 __all__ = ["TRAINING", "UPF", "NAMES", "GENERATOR_VERSION", "get_generator", "generate", "as_rng",
@@ -110,12 +111,11 @@ def parse_names(spec: str | list[str] | tuple[str, ...]) -> tuple[str, ...]:
         >>> parse_names("perlin,tmp")
         ('perlin', 'tmp')
     """
-    items = spec.split(",") if isinstance(spec, str) else list(spec)
+    items = split_list(spec, "map generator names") if isinstance(spec, str) else [str(x).strip() for x in spec]
     out: list[str] = []
-    for raw in items:
-        item = raw.strip()
+    for item in items:
         if not item:
-            continue
+            raise InputError(f"empty map generator name in {list(spec)!r}")
         group = {"upf": UPF, "training": TRAINING}.get(item.lower())
         names = group if group is not None else (item,)
         for name in names:

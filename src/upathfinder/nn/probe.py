@@ -72,7 +72,7 @@ def make_probe(cfg):
         return None
     from upathfinder.eval.evaluate import resolve_suite
 
-    suite, _ = resolve_suite(cfg.probe_suite)
+    suite, _ = resolve_suite(cfg.probe_suite, progress=cfg.progress)
     suite = suite.select(per_topology=cfg.probe_per_topology, from_end=cfg.probe_tasks == "last")
     if suite.maps.shape[1:] != (cfg.size, cfg.size):
         shape = f"{suite.maps.shape[1]}x{suite.maps.shape[2]}"
