@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import numbers
 import os
 import re
 import shutil
@@ -29,10 +30,10 @@ from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
-from upathfinder.errors import WorkerError
+from upathfinder.errors import InputError, WorkerError
 
-__all__ = ["Terminated", "terminate_on_signals", "worker_init", "stop_pool", "worker_died", "scratch_dir",
-           "scratch_roots", "sweep_stale", "SCRATCH_PREFIX"]
+__all__ = ["check_workers", "Terminated", "terminate_on_signals", "worker_init", "stop_pool", "worker_died",
+           "scratch_dir", "scratch_roots", "sweep_stale", "SCRATCH_PREFIX"]
 
 #: Every scratch folder is ``SCRATCH_PREFIX + "<kind>-<pid>-<random>"``.
 SCRATCH_PREFIX = "upathfinder-"
@@ -99,6 +100,26 @@ def terminate_on_signals() -> Iterator[None]:
 
 
 # ----------------------------------------------------------------------------------------------- workers
+
+
+def check_workers(workers: object, option: str = "workers") -> int:
+    """Refuse a worker count below 1 or over ``max(64, 8 * cores)`` (past that, each process only adds start-up
+    time and memory: ``--workers 100000`` would fork until the machine stops); returns it as an int.
+
+    Example:
+        >>> check_workers(0, "--workers")
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: --workers must be an integer >= 1, got 0
+    """
+    cores = os.cpu_count() or 1
+    limit = max(64, 8 * cores)
+    if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
+        raise InputError(f"{option} must be an integer >= 1, got {workers!r}")
+    if workers > limit:
+        raise InputError(f"{option} {workers} is over the limit of {limit} worker processes ({cores} cores here)")
+    return int(workers)
+
 
 
 def worker_init(parent_pid: int, pdeathsig: bool = True) -> None:

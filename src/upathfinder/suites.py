@@ -21,7 +21,7 @@ from upathfinder.core.grid import Diagonal
 from upathfinder.errors import InputError
 from upathfinder.io.suite import Suite, load_suite, save_suite
 from upathfinder.maps.registry import GENERATOR_VERSION, generate, parse_names
-from upathfinder.procs import stop_pool, worker_died, worker_init
+from upathfinder.procs import check_workers, stop_pool, worker_died, worker_init
 from upathfinder.progress import progress
 from upathfinder.tasks import DEFAULT_MAX_TRIES, make_task
 
@@ -70,12 +70,16 @@ def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_top
         raise InputError(f"size must be an integer >= 8, got {size!r}")
     if isinstance(per_topology, bool) or not isinstance(per_topology, int | np.integer) or per_topology < 1:
         raise InputError(f"per_topology must be an integer >= 1, got {per_topology!r}")
-    if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers < 1:
-        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    workers = check_workers(workers)
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     if isinstance(max_tries, bool) or not isinstance(max_tries, int | np.integer) or max_tries < 1:
         raise InputError(f"max_tries must be an integer >= 1, got {max_tries!r}")
+    need = len(names) * int(per_topology) * int(size) ** 2  # the maps alone, one byte a cell
+    ram = _physical_memory()
+    if ram and need > ram:
+        raise InputError(f"{len(names)} x {per_topology} tasks of {size}x{size} need {need / 1e9:.3g} GB for the maps "
+                         f"alone; this machine has {ram / 1e9:.3g} GB")
     for name in names:
         # One throw-away map per topology: a size a generator cannot make (odd, not a multiple of 32, ...)
         # fails now, not after the topologies before it were built.
@@ -116,6 +120,13 @@ def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_top
     width = max(len(n) for n in names)
     topology = np.array([job[0] for job in jobs for _ in range(job[5], job[6])], dtype=f"<U{width}")
     return Suite(maps, starts, goals, topology, cost, diag, int(seed), GENERATOR_VERSION)
+
+
+def _physical_memory() -> int | None:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
 
 
 def cache_dir() -> Path:

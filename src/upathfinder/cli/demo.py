@@ -44,9 +44,12 @@ def run(args: argparse.Namespace) -> int:
     # what run_report would refuse, refused before the suite is built
     from upathfinder.eval.sections import _check_batch_sizes
     from upathfinder.nn.infer import resolve_device
+    from upathfinder.procs import check_workers
 
     _check_batch_sizes(args.batch_sizes)
-    at_least(args.workers, "--workers")
+    if args.workers is not None:
+        check_workers(args.workers, "--workers")
+    at_least(args.seed, "--seed", 0)
     resolve_device(args.device)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

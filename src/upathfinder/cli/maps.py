@@ -30,8 +30,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.set_defaults(func=run)
 
 
+#: Most samples ``maps sample`` draws on one sheet (a sheet is one PNG; 1,024 64x64 maps are already 64 MB of cells).
+MAX_SHEET = 1024
+
+
 def run(args: argparse.Namespace) -> int:
     from upathfinder.cli.common import at_least, output_file
+    from upathfinder.errors import InputError
     from upathfinder.maps.registry import NAMES, TRAINING, UPF
 
     if args.maps_command == "list":
@@ -44,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
     if args.maps_command == "downsampling":
         from upathfinder.maps.sheet import downsampling_sheet
 
+        at_least(args.seed, "--seed", 0)
         print(f"wrote {downsampling_sheet(args.png, seed=args.seed)}")
         return 0
     from upathfinder.maps.registry import get_generator
@@ -52,7 +58,10 @@ def run(args: argparse.Namespace) -> int:
     get_generator(args.generator)  # unknown names fail here with the valid list
     at_least(args.size, "--size", 8)
     at_least(args.n, "--n")
+    if args.n > MAX_SHEET:
+        raise InputError(f"--n {args.n}: at most {MAX_SHEET} samples on one sheet")
     at_least(args.cols, "--cols")
+    at_least(args.seed, "--seed", 0)
     path = generator_sheet(args.generator, args.size, args.n, args.seed, args.png, ncols=args.cols)
     print(f"wrote {path}")
     return 0

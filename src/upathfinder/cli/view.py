@@ -46,7 +46,13 @@ def load_data(maps: list[str], suite: str | None):
 
 
 def run(args: argparse.Namespace) -> int:
+    from upathfinder.errors import InputError
     from upathfinder.view.server import is_loopback, make_server
+
+    if not 0 <= args.port <= 65535:
+        raise InputError(f"--port {args.port}: a port is 0..65535 (0 picks a free one)")
+    if not args.host.strip():
+        raise InputError("--host is empty (127.0.0.1 = this machine only; 0.0.0.0 = every interface)")
 
     data = load_data(args.maps, args.suite)
     server = make_server(data, args.host, args.port, log=args.log)

@@ -42,6 +42,7 @@ from upathfinder.eval.results import RUNTIME_KEYS, EvalResult, PlannerRun, _devi
 from upathfinder.io.atomic import atomic_write_text
 from upathfinder.io.suite import Suite, load_suite
 from upathfinder.planners import AStarPlanner, GuidedPlanner, LearnedPlanner, Planner, get_planner
+from upathfinder.procs import check_workers
 from upathfinder.progress import progress as _progress
 
 __all__ = ["PlannerRun", "EvalResult", "Evaluator", "evaluate", "run_planners", "prepare_planners",
@@ -141,7 +142,7 @@ class Evaluator:
 
     def __init__(self, suite: Suite, *, workers: int | None = None, show_progress: bool = True):
         self.suite = suite
-        self.workers = default_workers() if workers is None else _check_int(workers, "workers")
+        self.workers = default_workers() if workers is None else check_workers(workers, "workers (--workers)")
         self.show_progress = show_progress
         self._warm: dict[int, Planner] = {}
         self._pool = SearchPool(suite, self.workers)
@@ -274,7 +275,7 @@ def evaluate(suite: Suite | str | os.PathLike, planners: Sequence[str | Planner]
     """
     batch_size = _check_int(batch_size, "batch size (--batch-size)")
     if workers is not None:
-        workers = _check_int(workers, "workers (--workers)")
+        workers = check_workers(workers, "workers (--workers)")
     if per_topology is not None:
         per_topology = _check_int(per_topology, "per-topology (--per-topology)")
     plist = prepare_planners(planners, device=device, fast=fast, backend=backend)

@@ -38,6 +38,8 @@ __all__ = ["export_onnx", "onnx_bytes", "check_export_size", "graph_model", "rea
            "random_maps", "OPSET", "SIDECAR_FORMAT"]
 
 OPSET = 18
+#: Largest trace size: the example map's memory grows with its square, and any size traces the same graph.
+MAX_TRACE_SIZE = 1024
 SIDECAR_FORMAT = "upathfinder-onnx"
 
 
@@ -103,6 +105,9 @@ def check_export_size(size: object, stages: int) -> int:
 e.g. 56 or 64)
     """
     m = 2 ** int(stages)
+    if isinstance(size, int | np.integer) and not isinstance(size, bool) and size > MAX_TRACE_SIZE:
+        raise InputError(f"export size {size} is over the limit of {MAX_TRACE_SIZE}: it only sets the example map "
+                         f"the graph is traced on, and the graph takes any multiple of {m} however it was traced")
     if isinstance(size, bool) or not isinstance(size, int | np.integer) or size < m or size % m:
         near = "" if not isinstance(size, int | np.integer) or size < m else \
             f"; e.g. {int(size) // m * m} or {(int(size) // m + 1) * m}"

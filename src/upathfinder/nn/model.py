@@ -67,6 +67,8 @@ class ModelConfig:
         "help": "side of the stored positional grid (TransPath: 8); other bottleneck sizes recompute it"})
 
     def __post_init__(self) -> None:
+        if self.heads < 1:
+            raise InputError(f"ModelConfig: heads={self.heads} must be >= 1")
         if self.hidden <= 0 or self.hidden % self.heads:
             raise InputError(f"ModelConfig: hidden={self.hidden} must be a positive multiple of "
                              f"heads={self.heads}")

@@ -67,6 +67,13 @@ def preflight(cfg) -> None:
         cont = "--resume to continue it, or " if CHECKPOINT in present else ""
         raise InputError(f"--out {cfg.out}: holds a run ({held}); pass {cont}--overwrite to replace it, or "
                          f"choose another --out")
+    if cfg.probe_suite:
+        from upathfinder.suites import NAMED_SUITES
+
+        p = Path(cfg.probe_suite)
+        if cfg.probe_suite not in NAMED_SUITES and not p.is_file():
+            raise InputError(f"--probe-suite {cfg.probe_suite}: no such file, and not a named suite (known: "
+                             f"{', '.join(NAMED_SUITES)})")
     from upathfinder.nn.infer import resolve_device
 
     resolve_device(cfg.device)

@@ -138,6 +138,8 @@ class TrainConfig:
         if not self.checkpoint_every_s >= 0:
             raise InputError(f"TrainConfig: checkpoint_every_s={self.checkpoint_every_s} must be >= 0 "
                              "(0 = after every step)")
+        if self.seed < 0:
+            raise InputError(f"TrainConfig: seed={self.seed} must be >= 0")
         if self.num_workers < -1:
             raise InputError(f"TrainConfig: num_workers={self.num_workers} must be >= 0 (or -1 = auto)")
         check_device(self.device)

@@ -361,6 +361,8 @@ def make_server(data: api.ViewData, host: str = "127.0.0.1", port: int = 8765, l
     """
     try:
         return ViewServer((host, port), data, log)
+    except OverflowError:
+        raise UPathError(f"cannot listen on {host}:{port}: a port is 0..65535") from None
     except OSError as e:
         raise UPathError(f"cannot listen on {host}:{port}: {e.strerror or e}") from None
 
