@@ -181,7 +181,8 @@ def test_sigterm_stops_cleanly(tmp_path):
         time.sleep(0.2)
     p.send_signal(signal.SIGTERM)
     stdout, stderr = p.communicate(timeout=60)
-    assert p.returncode == 143 and stderr.strip().splitlines()[-1] == "upathfinder: terminated by SIGTERM", stderr[-2000:]
+    assert p.returncode == 143, stderr[-2000:]  # after the checkpoint, the signal's status
+    assert stderr.strip().splitlines()[-1] == "upathfinder: terminated by SIGTERM"
     s = json.loads(stdout.strip().splitlines()[-1])
     assert s["stop"] == "signal" and 1 <= s["step"] < 800
     ck = torch.load(out / T.CHECKPOINT, weights_only=True)
