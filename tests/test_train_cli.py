@@ -32,6 +32,7 @@ SPELLINGS = [
     (["--ema-decay", "0.9"], "ema_decay", 0.9), (["--warm-start", "transpath"], "warm_start", "transpath"),
     (["--hidden", "32"], "hidden", 32), (["--stages", "2"], "stages", 2), (["--attn-blocks", "1"], "attn_blocks", 1),
     (["--heads", "2"], "heads", 2), (["--dropout", "0"], "dropout", 0.0), (["--resume"], "resume", True),
+    (["--overwrite"], "overwrite", True),
     (["--device", "cpu"], "device", "cpu"), (["--bf16"], "bf16", True), (["--no-bf16"], "bf16", False),
     (["--channels-last"], "channels_last", True), (["--no-channels-last"], "channels_last", False),
     (["--workers", "2"], "num_workers", 2), (["--threads", "1"], "threads", 1), (["--compile"], "compile", True),

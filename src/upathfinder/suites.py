@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import sys
 import threading
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -21,11 +22,12 @@ from upathfinder.core.grid import Diagonal
 from upathfinder.errors import InputError
 from upathfinder.io.suite import Suite, load_suite, save_suite
 from upathfinder.maps.registry import GENERATOR_VERSION, generate, parse_names
-from upathfinder.procs import stop_pool, worker_died, worker_init
+from upathfinder.procs import check_workers, stop_pool, worker_died, worker_init
 from upathfinder.progress import progress
 from upathfinder.tasks import DEFAULT_MAX_TRIES, make_task
 
-__all__ = ["build_suite", "NAMED_SUITES", "cache_dir", "named_suite_path", "ensure_named_suite", "resolve_suite"]
+__all__ = ["build_suite", "NAMED_SUITES", "cache_dir", "named_suite_path", "ensure_named_suite", "build_named_suite",
+           "resolve_suite"]
 
 #: Named suites: the paper's UPF-64 and UPF-128 (10 topologies x 2,000 tasks, seed 0, squeeze).
 NAMED_SUITES: dict[str, dict[str, object]] = {
@@ -70,12 +72,16 @@ def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_top
         raise InputError(f"size must be an integer >= 8, got {size!r}")
     if isinstance(per_topology, bool) or not isinstance(per_topology, int | np.integer) or per_topology < 1:
         raise InputError(f"per_topology must be an integer >= 1, got {per_topology!r}")
-    if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers < 1:
-        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    workers = check_workers(workers)
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     if isinstance(max_tries, bool) or not isinstance(max_tries, int | np.integer) or max_tries < 1:
         raise InputError(f"max_tries must be an integer >= 1, got {max_tries!r}")
+    need = len(names) * int(per_topology) * int(size) ** 2  # the maps alone, one byte a cell
+    ram = _physical_memory()
+    if ram and need > ram:
+        raise InputError(f"{len(names)} x {per_topology} tasks of {size}x{size} need {need / 1e9:.3g} GB for the maps "
+                         f"alone; this machine has {ram / 1e9:.3g} GB")
     for name in names:
         # One throw-away map per topology: a size a generator cannot make (odd, not a multiple of 32, ...)
         # fails now, not after the topologies before it were built.
@@ -118,6 +124,13 @@ def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_top
     return Suite(maps, starts, goals, topology, cost, diag, int(seed), GENERATOR_VERSION)
 
 
+def _physical_memory() -> int | None:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
 def cache_dir() -> Path:
     """``$UPATHFINDER_CACHE`` if set, else ``~/.cache/upathfinder`` (not created here).
 
@@ -158,21 +171,44 @@ def ensure_named_suite(name: str, *, workers: int | None = None, show_progress: 
             return path
         except ValueError:
             pass  # damaged cache (e.g. an interrupted copy): rebuild below
-    spec = NAMED_SUITES[name]
-    if workers is None:
-        workers = max(1, min(8, os.cpu_count() or 1))
-    suite = build_suite(spec["topologies"], spec["size"], spec["per_topology"], spec["seed"],
-                        spec["diagonal"], workers=workers, show_progress=show_progress)
+    suite = build_named_suite(name, workers=workers, show_progress=show_progress)
     path.parent.mkdir(parents=True, exist_ok=True)
     return save_suite(suite, path)
 
 
-def resolve_suite(suite: Suite | str | os.PathLike, per_topology: int | None = None) -> tuple[Suite, str]:
+def build_named_suite(name: str, per_topology: int | None = None, *, workers: int | None = None,
+                      show_progress: bool = True) -> Suite:
+    """Build a named suite, or only its first ``per_topology`` tasks of each topology (not cached).
+
+    Task ``i`` of a topology is a pure function of (generator, size, seed, i) (:func:`upathfinder.tasks.make_task`),
+    so the first N tasks built alone are the first N of the full suite: a first ``--per-topology 5`` builds 50
+    tasks, not 20,000. ``workers`` defaults to the CPU count (at most 8).
+
+    Example:
+        >>> s = build_named_suite("upf64", per_topology=1, workers=1, show_progress=False)
+        >>> len(s), s.shape
+        (10, (64, 64))
+    """
+    spec = NAMED_SUITES.get(name)
+    if spec is None:
+        raise InputError(f"unknown named suite {name!r}; valid: {', '.join(NAMED_SUITES)}")
+    n = spec["per_topology"] if per_topology is None else min(int(per_topology), spec["per_topology"])
+    if workers is None:
+        workers = max(1, min(8, os.cpu_count() or 1))
+    return build_suite(spec["topologies"], spec["size"], n, spec["seed"], spec["diagonal"], workers=workers,
+                       show_progress=show_progress)
+
+
+def resolve_suite(suite: Suite | str | os.PathLike, per_topology: int | None = None,
+                  progress: bool = True) -> tuple[Suite, str]:
     """A suite and the path it came from, from a :class:`Suite`, a named suite or a file.
 
     Args:
         suite: a Suite, ``"upf64"``/``"upf128"`` (built and cached on first use), or a ``.npz`` path.
-        per_topology: keep only the first N tasks of each topology.
+        per_topology: keep only the first N tasks of each topology. A named suite not cached yet is then built
+            only that far (the same tasks, see :func:`build_named_suite`), and not cached. An N over what the
+            suite holds uses all of it and prints a one-line note on stderr.
+        progress: show the bar of a suite build.
 
     Raises:
         FormatError: the file is missing or not a valid suite.
@@ -188,10 +224,17 @@ def resolve_suite(suite: Suite | str | os.PathLike, per_topology: int | None = N
     else:
         text = os.fspath(suite)
         if text in NAMED_SUITES and not os.path.exists(text):
-            where = str(ensure_named_suite(text))
+            if (per_topology is not None and per_topology < NAMED_SUITES[text]["per_topology"]
+                    and not named_suite_path(text).is_file()):
+                return build_named_suite(text, int(per_topology), show_progress=progress), text
+            where = str(ensure_named_suite(text, show_progress=progress))
         else:
             where = text
         s = load_suite(where)
     if per_topology is not None:
+        held = int(np.unique(s.topology, return_counts=True)[1].min()) if len(s) else 0
+        if per_topology > held:
+            print(f"upathfinder: note: --per-topology {per_topology} is more than the {held} tasks per topology "
+                  f"{where} holds: all of them are used", file=sys.stderr)
         s = s.select(per_topology=int(per_topology))
     return s, where

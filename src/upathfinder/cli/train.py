@@ -69,4 +69,12 @@ def run(args: argparse.Namespace) -> int:
 
     summary = train(config_from_args(args))
     print(json.dumps(summary), file=sys.stdout)
+    if summary.get("signal") is not None:  # stopped by a signal after checkpointing: exit with its status
+        import signal
+
+        from upathfinder.procs import Terminated
+
+        if summary["signal"] == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise Terminated(summary["signal"])
     return 0

@@ -32,12 +32,12 @@ from __future__ import annotations
 import datetime as _dt
 import math
 import os
-import re
 import time
 from collections.abc import Sequence
 
 import numpy as np
 
+from upathfinder.devices import check_device
 from upathfinder.errors import InputError
 from upathfinder.eval.checks import check_suite
 from upathfinder.eval.pool import SearchPool, default_workers
@@ -45,6 +45,7 @@ from upathfinder.eval.results import RUNTIME_KEYS, EvalResult, PlannerRun, _devi
 from upathfinder.io.atomic import atomic_write_text
 from upathfinder.io.suite import Suite
 from upathfinder.planners import AStarPlanner, GuidedPlanner, LearnedPlanner, Planner, get_planner, share_guides
+from upathfinder.procs import check_workers
 from upathfinder.progress import progress as _progress
 from upathfinder.scoring import keep_mask
 from upathfinder.suites import resolve_suite
@@ -54,7 +55,6 @@ __all__ = ["PlannerRun", "EvalResult", "Evaluator", "evaluate", "run_planners", 
 
 _BLOCK_BYTES = 64 << 20  # heuristic maps per block: bounds memory (20k tasks of 128x128 would be 2.6 GB)
 _BLOCK_TASKS = 512  # ... and keeps the progress bar moving while a slow network predicts
-_DEVICE_RE = re.compile(r"^(cpu|auto|cuda(:\d+)?|mps)$")
 
 
 
@@ -104,7 +104,7 @@ class Evaluator:
 
     def __init__(self, suite: Suite, *, workers: int | None = None, show_progress: bool = True):
         self.suite = suite
-        self.workers = default_workers() if workers is None else _check_int(workers, "workers")
+        self.workers = default_workers() if workers is None else check_workers(workers, "workers (--workers)")
         self.show_progress = show_progress
         self._warm: dict[object, Planner] = {}
         self._pool = SearchPool(suite, self.workers)
@@ -227,8 +227,7 @@ def prepare_planners(planners: Sequence[str | Planner] | str | Planner, *, devic
         >>> [p.name for p in prepare_planners(["astar", "wastar:2"])]
         ['astar', 'wastar:2']
     """
-    if not isinstance(device, str) or not _DEVICE_RE.match(device):
-        raise InputError(f"device must be cpu, cuda or cuda:N, got {device!r}")
+    check_device(device)
     out = _parse_planners(planners, device, fast, backend)
     share_guides(out)
     learned = [p for p in out if isinstance(p, LearnedPlanner)]
@@ -280,11 +279,11 @@ def evaluate(suite: Suite | str | os.PathLike, planners: Sequence[str | Planner]
     """
     batch_size = _check_int(batch_size, "batch size (--batch-size)")
     if workers is not None:
-        workers = _check_int(workers, "workers (--workers)")
+        workers = check_workers(workers, "workers (--workers)")
     if per_topology is not None:
         per_topology = _check_int(per_topology, "per-topology (--per-topology)")
     plist = prepare_planners(planners, device=device, fast=fast, backend=backend)
-    s, where = resolve_suite(suite, per_topology)
+    s, where = resolve_suite(suite, per_topology, progress)
     with Evaluator(s, workers=workers, show_progress=progress) as ev:
         return run_planners(ev, plist, batch_size=batch_size, device=device, suite_path=where)
 

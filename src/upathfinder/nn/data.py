@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from upathfinder.dataset import LabelledDataset
+from upathfinder.nn.dist import ignore_sigint
 
 __all__ = ["BatchDataset", "ItemDataset", "epoch_order", "rank_batches", "batch_loader"]
 
@@ -88,4 +89,5 @@ def batch_loader(ds: BatchDataset, batches: list[list[int]], workers: int, pin: 
     return torch.utils.data.DataLoader(ds, batch_size=None, sampler=batches, num_workers=workers,
                                        pin_memory=pin, persistent_workers=False,
                                        prefetch_factor=4 if workers > 0 else None,
+                                       worker_init_fn=ignore_sigint if workers > 0 else None,
                                        generator=torch.Generator().manual_seed(0))
