@@ -199,7 +199,7 @@ def test_bad_inputs_are_one_line_errors_naming_the_file(tmp_path):
     with pytest.raises(FormatError, match="walls.map: no free cell"):
         load_sources(f"uniform,{walls}")
     for spec, msg in (("nope", "unknown map generator 'nope'"), (str(tmp_path / "gone.map"), "no such file"),
-                      (str(tmp_path / "gone"), "no such file"), (",", "no generator names")):
+                      (str(tmp_path / "gone"), "no such file"), (",", "item 1 is empty")):
         with pytest.raises(InputError, match=msg):
             parse_spec(spec)
     (tmp_path / "x.png").write_bytes(b"")

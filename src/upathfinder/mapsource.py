@@ -45,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from upathfinder.arglist import split_list
 from upathfinder.errors import FormatError, InputError
 from upathfinder.io.movingai import read_bytes, read_map
 from upathfinder.io.suite import load_suite
@@ -132,10 +133,7 @@ def parse_spec(spec: str) -> tuple[tuple[str, str], ...]:
     if not isinstance(spec, str):
         raise InputError(f"data spec must be a string, got {spec!r}")
     out: list[tuple[str, str]] = []
-    for raw in spec.split(","):
-        part = raw.strip()
-        if not part:
-            continue
+    for part in split_list(spec, "data spec"):  # an empty item (a typo) is refused, not dropped
         kind = _kind(part)
         group = GROUPS.get(part.lower()) if kind == "generator" else None
         for item in (group or (part,)):
@@ -248,12 +246,10 @@ def parse_rescale(factors: str | Sequence[int]) -> tuple[int, ...]:
         >>> parse_rescale("1, 2,4"), parse_rescale([2])
         ((1, 2, 4), (2,))
     """
-    items = factors.split(",") if isinstance(factors, str) else list(factors)
+    items = split_list(factors, "rescale factors") if isinstance(factors, str) else list(factors)
     out: list[int] = []
     for raw in items:
         text = str(raw).strip()
-        if not text and isinstance(factors, str):
-            continue
         if not text.isdigit() or int(text) < 1:
             raise InputError(f"rescale factor {text!r} is not an integer >= 1 (e.g. '1,2,4')")
         if int(text) not in out:

@@ -49,7 +49,13 @@ def load_data(maps: list[str], suite: str | None):
 
 
 def run(args: argparse.Namespace) -> int:
+    from upathfinder.errors import InputError
     from upathfinder.view.server import is_loopback, make_server
+
+    if not 0 <= args.port <= 65535:
+        raise InputError(f"--port {args.port}: a port is 0..65535 (0 picks a free one)")
+    if not args.host.strip():
+        raise InputError("--host is empty (127.0.0.1 = this machine only; 0.0.0.0 = every interface)")
 
     data = load_data(args.maps, args.suite)
     server = make_server(data, args.host, args.port, log=args.log)
@@ -58,9 +64,7 @@ def run(args: argparse.Namespace) -> int:
               "reach this address can use the viewer", file=sys.stderr)
     print(f"upathfinder view: serving on {server.url} (Ctrl-C to stop)", flush=True)
     try:
-        server.serve_forever()
-    except KeyboardInterrupt:
-        print("upathfinder view: stopped", file=sys.stderr)
+        server.serve_forever()  # returns only by Ctrl-C or a signal: main prints the line and exits 130 / 128+N
     finally:
-        server.server_close()
+        server.server_close()  # requests in flight finish (each is bounded by its deadline)
     return 0

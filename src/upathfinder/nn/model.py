@@ -91,7 +91,9 @@ class ModelConfig:
     def __post_init__(self) -> None:
         if self.arch not in ARCHS:
             raise InputError(f"ModelConfig: arch={self.arch!r} (use one of {', '.join(ARCHS)})")
-        if self.heads < 1 or self.hidden <= 0 or self.hidden % self.heads:
+        if self.heads < 1:
+            raise InputError(f"ModelConfig: heads={self.heads} must be >= 1")
+        if self.hidden <= 0 or self.hidden % self.heads:
             raise InputError(f"ModelConfig: hidden={self.hidden} must be a positive multiple of "
                              f"heads={self.heads}")
         if self.arch == "compact":
@@ -109,6 +111,8 @@ class ModelConfig:
                              f"in_channels={self.in_channels} pos_size={self.pos_size}")
         if self.skip_gate and not self.skips:
             raise InputError("ModelConfig: skip_gate=True needs skips=True")
+        if not 0.0 <= self.dropout < 1.0:  # also NaN, which a sidecar's JSON can hold
+            raise InputError(f"ModelConfig: dropout={self.dropout} must be in [0, 1)")
 
     def to_dict(self) -> dict:
         """Plain JSON-able dict of every field.

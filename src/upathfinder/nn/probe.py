@@ -83,7 +83,7 @@ def make_probe(cfg):
     """The :class:`PlanningProbe` of a run's ``probe_suite`` (None when off)."""
     if not cfg.probe_suite:
         return None
-    suite, _ = resolve_suite(cfg.probe_suite)
+    suite, _ = resolve_suite(cfg.probe_suite, progress=cfg.progress)
     suite = suite.select(per_topology=cfg.probe_per_topology, from_end=cfg.probe_tasks == "last")
     if suite.maps.shape[1:] != (cfg.size, cfg.size):
         shape = f"{suite.maps.shape[1]}x{suite.maps.shape[2]}"

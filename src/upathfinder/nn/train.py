@@ -60,6 +60,7 @@ from upathfinder.nn.device import autocast_context, cpu_has_native_bf16
 from upathfinder.nn.dist import _Dist, _GracefulStop, log
 from upathfinder.nn.model import count_parameters, from_transpath
 from upathfinder.nn.nets import CfNet, build_model
+from upathfinder.nn.preflight import RUN_FILES, clear_run, preflight
 from upathfinder.nn.probe import make_probe, run_probe
 from upathfinder.nn.threads import configure_threads
 from upathfinder.nn.train_config import PRECISION_FIELDS, RUN_CONTROL_FIELDS, TrainConfig, default_lr
@@ -429,6 +430,9 @@ class Trainer:
             log("WARNING: --bf16 on a CPU without AVX512-BF16/AMX: bf16 is emulated and much slower than "
                 "fp32 (measured ~12x on an AVX2 machine for this network); drop --bf16 on this machine")
         if dd.main:
+            if cfg.overwrite:  # only now: a run refused during the set-up above leaves the old run whole
+                log(f"--overwrite: replacing {', '.join(clear_run(self.out)) or 'nothing'} in {self.out}")
+            self.made = [n for n in RUN_FILES if not (self.out / n).exists()]
             conf = json.dumps({"train": cfg.to_dict(), "run": self.info}, indent=2)
             (self.out / "config.json").write_text(conf + "\n")
             log(f"{count_parameters(self.model):,} parameters, device {device} x{dd.world}, global batch "
@@ -495,8 +499,10 @@ class Trainer:
     def run(self) -> dict:
         """Train (or resume) to the end; returns the summary (also the last line of ``metrics.jsonl``)."""
         cfg, dd = self.cfg, self.dd
+        preflight(cfg)  # everything that can be refused without training is refused here, before OUT is touched
         stopper = _GracefulStop().__enter__()
         self.created = False  # set once this run made OUT: a failure before its first checkpoint removes it again
+        self.made: list[str] = []  # run files this run wrote into an OUT it did not make: removed on that failure
         try:
             if cfg.batch_size % dd.world:
                 raise InputError(f"batch_size={cfg.batch_size} is not divisible by the world size {dd.world}")
@@ -520,6 +526,8 @@ class Trainer:
             summary = {"event": "end", "step": step, "total_steps": self.total_steps, "samples": self.samples_seen,
                        "best_val": self.best, "stop": stop_reason, "elapsed_s": self.elapsed(),
                        "weights_sha256": weights_digest(self.model), **last_val}
+            if stopper.signum is not None:
+                summary["signal"] = stopper.signum  # the command exits with its status, after this checkpoint
             self.write(summary)
             if self.metrics is not None:
                 self.metrics.close()
@@ -530,6 +538,9 @@ class Trainer:
         except BaseException:
             if self.created and not self.ckpt_path.exists():
                 shutil.rmtree(self.out, ignore_errors=True)  # no half-filled folder from a run that never checkpointed
+            elif not self.ckpt_path.exists():
+                for name in self.made:
+                    (self.out / name).unlink(missing_ok=True)
             raise
         finally:
             stopper.__exit__(None, None, None)

@@ -16,6 +16,7 @@ from typing import Literal
 import torch
 
 from upathfinder.dataset import check_augment
+from upathfinder.devices import check_device
 from upathfinder.errors import InputError
 from upathfinder.mapsource import parse_rescale, parse_spec
 from upathfinder.nn.model import ModelConfig
@@ -25,7 +26,7 @@ __all__ = ["TrainConfig", "default_lr", "RUN_CONTROL_FIELDS", "PRECISION_FIELDS"
 
 
 #: Fields that may differ between a run and its resumption (they do not change what is computed).
-RUN_CONTROL_FIELDS = frozenset({"out", "resume", "device", "num_workers", "checkpoint_every_s", "progress",
+RUN_CONTROL_FIELDS = frozenset({"out", "resume", "overwrite", "device", "num_workers", "checkpoint_every_s", "progress",
                                 "channels_last", "threads", "probe_suite", "probe_per_topology", "probe_tasks",
                                 "probe_min_saving",
                                 "time_budget_s", "budget_mode", "log_every_steps"})
@@ -154,6 +155,8 @@ class TrainConfig:
     budget_mode: Literal["fit", "stop"] = _h("'fit': size the schedule to the budget from measured step time; "
                                              "'stop': only stop", "fit")
     resume: bool = _h("continue from OUT/checkpoint.pt", False, group="run")
+    overwrite: bool = _h("replace the run OUT holds (its checkpoint, weights, config and metrics; other files "
+                         "stay); without it (or resume) an OUT holding a run is refused", False)
     progress: bool = _h("show a progress bar", True)
 
     def __post_init__(self) -> None:
@@ -170,8 +173,21 @@ class TrainConfig:
         for name, choices in _choices().items():  # the Literal fields: one rule, from their types
             if getattr(self, name) not in choices:
                 raise InputError(f"TrainConfig: {name}={getattr(self, name)!r} (use one of {', '.join(choices)})")
-        if self.lr is not None and not self.lr > 0:
-            raise InputError(f"TrainConfig: lr={self.lr} must be > 0")
+        if self.lr is not None and not (math.isfinite(self.lr) and self.lr > 0):
+            raise InputError(f"TrainConfig: lr={self.lr} must be a finite number > 0")
+        for k in ("weight_decay", "grad_clip"):  # NaN fails every comparison: test for what is allowed
+            if not (math.isfinite(getattr(self, k)) and getattr(self, k) >= 0):
+                raise InputError(f"TrainConfig: {k}={getattr(self, k)} must be a finite number >= 0")
+        if not 0.0 < self.pct_start < 1.0:
+            raise InputError(f"TrainConfig: pct_start={self.pct_start} must be in (0, 1)")
+        if not self.checkpoint_every_s >= 0:
+            raise InputError(f"TrainConfig: checkpoint_every_s={self.checkpoint_every_s} must be >= 0 "
+                             "(0 = after every step)")
+        if self.seed < 0:
+            raise InputError(f"TrainConfig: seed={self.seed} must be >= 0")
+        if self.num_workers < -1:
+            raise InputError(f"TrainConfig: num_workers={self.num_workers} must be >= 0 (or -1 = auto)")
+        check_device(self.device)
         if self.max_steps is not None and self.max_steps < 1:
             raise InputError(f"TrainConfig: max_steps={self.max_steps} must be >= 1")
         if self.time_budget_s is not None and not self.time_budget_s > 0:

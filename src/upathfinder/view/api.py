@@ -21,7 +21,8 @@ import numpy as np
 from upathfinder.core.grid import Diagonal, check_cell
 from upathfinder.errors import InputError
 
-__all__ = ["MAX_SIDE", "ViewData", "planner_names", "planner_menu", "shipped_weights", "parse_grid", "grid_rows",
+__all__ = ["MAX_SIDE", "ViewData", "planner_names", "planner_menu", "shipped_weights", "check_weights_allowed",
+           "parse_grid", "grid_rows",
            "handle_info", "handle_map", "handle_plan", "handle_predict", "handle_truth", "handle_export",
            "check_side"]
 
@@ -43,6 +44,33 @@ def shipped_weights() -> list[str]:
     for w in list_shipped():
         names += [w["name"], *w["aliases"]]
     return names
+
+
+def check_weights_allowed(name: object):
+    """The viewer's weights gate: parse a planner name (``planners.get_planner``'s grammar, which reads no
+    file) and refuse it unless every weights it names is a shipped name; returns the unloaded planner.
+
+    The refusal happens before any file access and reads the same for an existing and a missing path, so a
+    request can neither load a file nor learn whether one exists.
+
+    Example:
+        >>> check_weights_allowed("focal:1.1:upath").bound
+        1.1
+        >>> check_weights_allowed("bounded:1.5:../copy.safetensors")
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: planner 'bounded:1.5:../copy.safetensors': the viewer loads shipped \
+weights only (...)
+    """
+    from upathfinder.planners import get_planner
+
+    if not isinstance(name, str) or not name or len(name) > _MAX_NAME:
+        raise InputError("'planner' must be a planner name such as 'astar'")
+    planner = get_planner(name)
+    allowed = shipped_weights()
+    if any(w not in allowed for w in planner.weights_used()):  # its own and its guide's (bounded / focal)
+        raise InputError(f"planner {name!r}: the viewer loads shipped weights only ({', '.join(allowed)})")
+    return planner
 
 
 def planner_names() -> list[str]:
@@ -153,28 +181,27 @@ class ViewData:
     def planner(self, name: object):
         """A planner and the lock that serialises its use.
 
-        Planners with a network are cached (one per shipped weights name, so the cache is bounded) and used by
-        one thread at a time; the others cost nothing to build and are built per request, lock-free.
+        Networks are cached (one per shipped weights name, so the cache is bounded) and used by one thread at a
+        time; a bounded / focal planner is built per request around its cached network; the others cost
+        nothing to build and are built per request, lock-free.
         """
-        from upathfinder.planners import get_planner
+        from upathfinder.planners import LearnedPlanner
 
-        if not isinstance(name, str) or not name or len(name) > _MAX_NAME:
-            raise InputError("'planner' must be a planner name such as 'astar'")
+        planner = check_weights_allowed(name)  # before the cache and before any file is read
+        if not planner.weights_used():
+            return planner, contextlib.nullcontext()
+        guide = getattr(planner, "guide", None)
+        net = guide if isinstance(guide, LearnedPlanner) else planner  # what holds the network
+        # one entry per network (shipped names only: the cache is bounded); any other weights kind, per name
+        key = ("net", net.weights) if isinstance(net, LearnedPlanner) else ("name", name)
         with self._lock:
-            hit = self._planners.get(name)
-            if hit is not None:
-                return hit
-            planner = get_planner(name)
-            weights = planner.weights_used()
-            if not weights:
-                return planner, contextlib.nullcontext()
-            allowed = shipped_weights()
-            if any(w not in allowed for w in weights):
-                # get_planner would accept a path here; a request must never choose a file to read.
-                raise InputError(f"planner {name!r}: the viewer loads shipped weights only "
-                                 f"({', '.join(allowed)})")
-            hit = self._planners[name] = (planner, threading.Lock())
+            hit = self._planners.get(key)
+            if hit is None:
+                hit = self._planners[key] = (net, threading.Lock())
+        if net is planner:
             return hit
+        planner.guide = hit[0]  # a bounded / focal planner of any bound shares its model's network and lock
+        return planner, hit[1]
 
 
 def handle_info(data: ViewData) -> dict:
