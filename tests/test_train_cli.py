@@ -41,6 +41,11 @@ SPELLINGS = [
     (["--probe-suite", "upf64"], "probe_suite", "upf64"), (["--probe-per-topology", "5"], "probe_per_topology", 5),
     (["--probe-min-saving", "0.1"], "probe_min_saving", 0.1), (["--probe-tasks", "first"], "probe_tasks", "first"),
     (["--no-progress"], "progress", False),
+    (["--data-rescale", "1,2"], "data_rescale", "1,2"), (["--val-data", "beta"], "val_data", "beta"),
+    (["--augment", "dihedral"], "augment", "dihedral"), (["--arch", "compact"], "arch", "compact"),
+    (["--base-width", "8"], "base_width", 8), (["--level-blocks", "2"], "level_blocks", 2),
+    (["--loss", "l2+rank"], "loss", "l2+rank"), (["--rank-weight", "0.5"], "rank_weight", 0.5),
+    (["--teacher", "upath"], "teacher", "upath"), (["--teacher-share", "0.25"], "teacher_share", 0.25),
 ]
 
 

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import argparse
 
-from upathfinder.cli.common import add_threads
-
 __all__ = ["register", "run"]
 
 
