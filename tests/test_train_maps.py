@@ -108,7 +108,7 @@ def test_cli_trains_on_a_folder_of_maps(tmp_path, levels, capsys):
     assert main(args) == 0
     s = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert s["step"] == 4 and load_model(out / "best").config.hidden == 32
-    assert "expansions_ratio" in s  # the planning metric ran on tasks cut from the user's maps
+    assert "exp_ratio_mean" in s  # the planning metric ran on tasks cut from the user's maps
     (levels / "bad.map").write_text("type octile\nheight 1\nwidth 2\nmap\n.?\n")
     assert main(args[:-1] + [str(tmp_path / "other")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -306,7 +306,7 @@ def cli_options() -> list[CliOption]:
     Example:
         >>> opts = {o.field: o for o in cli_options()}
         >>> opts["skips"].flags, opts["num_workers"].flags, opts["bf16"].flags, opts["loss"].choices
-        (('--no-skips',), ('--workers',), ('--bf16', '--no-bf16'), ('l2', 'l2+inv-cf', 'l2-asym'))
+        (('--no-skips',), ('--workers',), ('--bf16', '--no-bf16'), ('l2', 'l2+inv-cf', 'l2-asym', 'l2+rank'))
     """
     hints = typing.get_type_hints(TrainConfig)
     out, group = [], "run"
