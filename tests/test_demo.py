@@ -11,9 +11,22 @@ def test_shipped_default_model_exists():
     assert "upath-beta-figures-64" in names and "transpath-cf" in names
 
 
-def test_demo_runs_end_to_end(tmp_path, capsys):
+def test_default_demo_is_the_quick_comparison(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out), "--per-topology", "1", "--batch-sizes", "1", "--workers", "1"]) == 0
+    data = json.loads((out / "eval.json").read_text())
+    table = {n for n in data["planners"] if not n.startswith("wastar:")}
+    assert table == {"astar", "upath"}, table  # A*, WA* and the default upath: no other model, no oracle
+    assert {f"wastar:{w}" for w in (1.5, 2, 5)} <= set(data["planners"])
+    assert data["report"]["equal_bound"] is None
+    assert data["planners"]["astar"]["all"]["optimal_found"] == 1.0
+    assert (out / "report.md").stat().st_size > 0 and (out / "plan_upath.png").stat().st_size > 0
+
+
+def test_full_demo_runs_end_to_end(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--per-topology", "1", "--batch-sizes", "1", "--workers", "1",
+                 "--full"]) == 0
     text = capsys.readouterr().out
     assert "UPath" in text and "A*" in text
     for name in ("report.md", "eval.json", "frontier.png", "tradeoff.png", "runtime.png", "searches.png",
@@ -24,4 +37,5 @@ def test_demo_runs_end_to_end(tmp_path, capsys):
     planners = data["planners"]
     assert planners["astar"]["all"]["optimal_found"] == 1.0
     assert planners["oracle"]["all"]["exp_ratio_mean"] <= 1.0
-    assert any(k.startswith("upath") for k in planners)
+    assert any(k.startswith("upath:") for k in planners) and "transpath" in planners
+    assert data["report"]["equal_bound"]["rows"]

@@ -1,9 +1,9 @@
 """``upathfinder demo``: the README's main job — a real evaluation on a slice of UPF-64 with the shipped weights.
 
 Builds the first N tasks of every UPF-64 topology (task i depends only on (seed, topology, i), so these are
-exactly the first N tasks of the full UPF-64), evaluates A*, the shipped UPath models, WA* (w = 1.1 ... 10),
-TransPath and the oracle, prints Table 1 and writes the report (Markdown + figures) and one `upathfinder plan`
-picture on a bundled Baldur's Gate map.
+exactly the first N tasks of the full UPF-64), evaluates A*, WA* (w = 1.1 ... 10) and the default UPath model,
+prints Table 1 and writes the report (Markdown + figures) and one `upathfinder plan` picture on a bundled
+Baldur's Gate map. With --full: every shipped UPath model, TransPath, the oracle and the equal-bound section.
 """
 
 from __future__ import annotations
@@ -14,17 +14,24 @@ from pathlib import Path
 
 from upathfinder.cli.common import add_backend
 
-__all__ = ["register", "run"]
+__all__ = ["register", "run", "QUICK_PLANNERS"]
+
+#: Table 1 of the default demo: "does it work here" in about a minute (--full adds the rest of the report's).
+QUICK_PLANNERS = ("astar", "wastar:1.5", "wastar:2", "wastar:5", "upath")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="evaluate the shipped models on a slice of UPF-64 and write a report",
                        description=__doc__.split("\n\n")[1])
     p.add_argument("--out", default="demo", help="output folder (default demo/)")
-    p.add_argument("--per-topology", type=int, default=50, metavar="N", help="tasks per topology (default 50)")
+    p.add_argument("--per-topology", type=int, default=30, metavar="N", help="tasks per topology (default 30)")
     p.add_argument("--seed", type=int, default=0, help="suite seed (default 0, the UPF-64 seed)")
-    p.add_argument("--batch-sizes", default="1,10,100",
-                   help="batch sizes of the runtime figure (default 1,10,100; the report uses 1,...,500)")
+    p.add_argument("--batch-sizes", default="1,10,30",
+                   help="batch sizes of the runtime figure, timed on as many tasks as the largest (default 1,10,30; "
+                        "the report uses 1,...,500)")
+    p.add_argument("--full", action="store_true",
+                   help="the full comparison: every shipped UPath model, TransPath, the oracle and bounded/focal "
+                        "at equal bounds (several minutes on a CPU; default: A*, WA* and the default upath)")
     p.add_argument("--device", default="cpu", help="network device (default cpu)")
     p.add_argument("--workers", type=int, default=None, help="search processes (default: all cores)")
     add_backend(p)
@@ -55,8 +62,9 @@ def run(args: argparse.Namespace) -> int:
     suite_path = save_suite(suite, out / f"upf64-first{args.per_topology}.npz")
     print(f"[demo] suite: {len(suite)} tasks ({args.per_topology} per topology, seed {args.seed}) -> {suite_path}")
     _plan_picture(out, args.backend)
-    report = run_report(suite_path, out, batch_sizes=args.batch_sizes, device=args.device, workers=args.workers,
-                        backend=args.backend)
+    planners, guide = (None, "upath") if args.full else (list(QUICK_PLANNERS), None)
+    report = run_report(suite_path, out, planners=planners, batch_sizes=args.batch_sizes, device=args.device,
+                        workers=args.workers, backend=args.backend, bound_guide=guide)
     print(f"[demo] report: {report} ({time.perf_counter() - t0:.0f} s in all)")
     return 0
 

@@ -33,7 +33,7 @@ from upathfinder.planners import (
     LearnedPlanner,
     Planner,
 )
-from upathfinder.progress import progress as _progress
+from upathfinder.progress import PhaseBars
 
 __all__ = ["BOUNDS", "run_shared", "share_guides", "equal_bound", "section"]
 
@@ -100,8 +100,8 @@ def run_shared(ev: Evaluator, planners: Sequence[GuidedPlanner], indices: np.nda
         search_s = dict.fromkeys(out, 0.0)
         predict_s = 0.0
         desc = lead.name if len(group) == 1 else f"{lead.name} +{len(group) - 1} sharing its guide"
-        bar = _progress(total=m * len(group), desc=desc, unit="task",
-                        disable=None if ev.show_progress else True)
+        bars = PhaseBars(desc, m, m * len(group), predict=lead.learned,
+                         disable=None if ev.show_progress else True)
         try:
             if m and id(lead.guide) not in ev._warm:  # model load, device init: untimed, as in Evaluator.run
                 one = idx[:1]
@@ -113,8 +113,10 @@ def run_shared(ev: Evaluator, planners: Sequence[GuidedPlanner], indices: np.nda
                 sel = idx[a:a + block]
                 maps, starts, goals = s.maps[sel], s.starts[sel], s.goals[sel]
                 t0 = time.perf_counter()
-                heur = lead.heuristics(maps, goals, s.diagonal, batch_size)
+                with bars.predicting():
+                    heur = lead.heuristics(maps, goals, s.diagonal, batch_size)
                 predict_s += time.perf_counter() - t0
+                bars.predicted(a + sel.size)
                 for p in group:
                     t1 = time.perf_counter()
                     r = p.search_batch(maps, starts, goals, heur, s.diagonal)
@@ -122,9 +124,9 @@ def run_shared(ev: Evaluator, planners: Sequence[GuidedPlanner], indices: np.nda
                     o = out[p.name]
                     o["cost"][a:a + sel.size], o["expansions"][a:a + sel.size] = r.cost, r.expansions
                     o["generated"][a:a + sel.size], o["found"][a:a + sel.size] = r.generated, r.found
-                    bar.update(sel.size)
+                    bars.searched(sel.size)
         finally:
-            bar.close()
+            bars.close()
         guide = lead.guide
         device = getattr(guide, "device", "cpu") if lead.learned else "cpu"
         weights = guide.weights if isinstance(guide, LearnedPlanner) else None

@@ -41,7 +41,7 @@ from upathfinder.eval.results import RUNTIME_KEYS, EvalResult, PlannerRun, _devi
 from upathfinder.io.atomic import atomic_write_text
 from upathfinder.io.suite import Suite, load_suite
 from upathfinder.planners import AStarPlanner, GuidedPlanner, LearnedPlanner, Planner, get_planner
-from upathfinder.progress import progress as _progress
+from upathfinder.progress import PhaseBars
 
 __all__ = ["PlannerRun", "EvalResult", "Evaluator", "evaluate", "run_planners", "prepare_planners",
            "resolve_suite", "default_workers", "machine_info", "atomic_write_text", "RUNTIME_KEYS"]
@@ -160,15 +160,14 @@ class Evaluator:
                "generated": np.zeros(m, np.int64), "found": np.zeros(m, bool)}
         needs_h = type(planner).heuristics is not Planner.heuristics
         device = getattr(planner, "device", "cpu") if planner.learned else "cpu"
-        bar = _progress(total=m, desc=desc or planner.name, unit="task",
-                        disable=None if self.show_progress else True)
+        bars = PhaseBars(desc or planner.name, m, m, predict=needs_h, disable=None if self.show_progress else True)
         predict_s = search_s = 0.0
         try:
             if m == 0:
                 pass
             elif not needs_h:
                 t0 = time.perf_counter()
-                self._pool.search(idx, None, planner.weight, out, np.arange(m), bar.update)
+                self._pool.search(idx, None, planner.weight, out, np.arange(m), bars.searched)
                 search_s = time.perf_counter() - t0
             else:
                 if id(planner) not in self._warm:  # once per planner: model load, device init (untimed)
@@ -181,17 +180,19 @@ class Evaluator:
                 for a in range(0, m, block):
                     sel = idx[a:a + block]
                     t0 = time.perf_counter()
-                    heur = planner.heuristics(s.maps[sel], s.goals[sel], s.diagonal, batch_size)
+                    with bars.predicting():
+                        heur = planner.heuristics(s.maps[sel], s.goals[sel], s.diagonal, batch_size)
                     t1 = time.perf_counter()
+                    bars.predicted(a + sel.size)
                     if heur is not None and np.shape(heur) != (sel.size, h, w):
                         raise InputError(f"planner {planner.name!r}: heuristics have shape {np.shape(heur)}, "
                                          f"expected {(sel.size, h, w)}")
                     predict_s += t1 - t0
-                    self._pool.search(sel, heur, planner.weight, out, np.arange(a, a + sel.size), bar.update)
+                    self._pool.search(sel, heur, planner.weight, out, np.arange(a, a + sel.size), bars.searched)
                     search_s += time.perf_counter() - t1
                     del heur
         finally:
-            bar.close()
+            bars.close()
         weights = planner.weights if isinstance(planner, LearnedPlanner) else None
         return PlannerRun(planner.name, float(planner.weight), bool(planner.learned), out["cost"],
                           out["expansions"], out["generated"], out["found"], predict_s, search_s,

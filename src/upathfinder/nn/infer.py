@@ -17,6 +17,7 @@ import torch
 
 from upathfinder.dataset import make_input
 from upathfinder.errors import InputError
+from upathfinder.progress import report_batch
 
 __all__ = ["predict_cf", "make_input", "pad_to_multiple", "resolve_device", "autocast_context",
            "cpu_has_native_bf16", "CF_FLOOR"]
@@ -157,5 +158,6 @@ def predict_cf(model, grids: np.ndarray, goals: np.ndarray, batch_size: int = 32
     for s in range(0, x_all.shape[0], int(batch_size)):
         y = run(x_all[s:s + int(batch_size)])
         out[s:s + y.shape[0]] = y[:, :h, :w]
+        report_batch(y.shape[0])  # moves the caller's progress bar per batch (upathfinder.progress.batches_to)
     np.maximum(out, CF_FLOOR, out=out)
     return out[0] if single else out
