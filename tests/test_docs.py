@@ -122,3 +122,47 @@ def test_a_failing_block_fails(tmp_path):
     for name, lang, code in (("a", "bash", "false\necho still here\n"), ("b", "python", "assert 1 == 2\n")):
         (tmp_path / name).mkdir()
         assert run_block(lang, code, tmp_path / name).returncode != 0, name
+
+
+def _quick_start_blocks() -> list[str]:
+    """The README's not-runnable bash blocks: the main-job line and the test line of "Quick start"."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    return re.findall(r"^```bash\n(.*?)\n```", text.split("## Python")[0], flags=re.M | re.S)
+
+
+def test_ci_runs_the_readme_test_line():
+    main_job, test_line = _quick_start_blocks()
+    assert "pip install torch==2.13.0 -e . " in main_job and "[dev]" not in main_job  # no test tools for the job
+    assert "[dev]" in test_line and "pytest" in test_line
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert test_line.strip() in [ln.strip() for ln in ci], "CI must run the README's test line as printed"
+
+
+OUTPUT_FLAGS = ("--png", "--out", "--json")
+
+
+def written_paths(code: str) -> list[str]:
+    """Paths a bash block writes: after --png / --out / --json (when it takes a value) and after ``>``.
+
+    Example:
+        >>> written_paths("a --png x.png --json > y.json\\nb --out d --json e.json")
+        ['x.png', 'y.json', 'd', 'e.json']
+    """
+    out = []
+    toks = code.replace("\\\n", " ").split()
+    for i, t in enumerate(toks[:-1]):
+        nxt = toks[i + 1]
+        if t == ">" or (t in OUTPUT_FLAGS and not nxt.startswith(("-", ">"))):
+            out.append(nxt)
+    return out
+
+
+def test_readme_blocks_write_only_where_git_ignores():
+    # Running every README block from the repository root must leave `git status` clean.
+    if subprocess.run(["git", "-C", str(ROOT), "rev-parse"], capture_output=True).returncode != 0:
+        pytest.skip("not a git checkout")
+    paths = [w for p, _, lang, code in BLOCKS if p.name == "README.md" and lang == "bash"
+             for w in written_paths(code)]
+    assert len(paths) >= 8, paths  # the tour's outputs were found
+    kept = [w for w in paths if subprocess.run(["git", "-C", str(ROOT), "check-ignore", "-q", w]).returncode != 0]
+    assert not kept, f"README blocks write where git would see it: {kept}"

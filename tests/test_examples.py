@@ -45,7 +45,13 @@ def test_example_scen_lengths_agree_with_astar(example, capsys):
     folder = str(upathfinder.example_map().parent)
     assert main(["scen", str(upathfinder.example_scen()), "--map-dir", folder]) == 0
     out = capsys.readouterr().out
-    assert "1280   1280" in out and "100.00% agree" in out
+    buckets = len({r.bucket for r in rows})
+    # all agree: one summary line, not a line per bucket
+    assert out.splitlines() == [out.strip()] and out.startswith("1,280 tasks, 1,280 agree (100.00%)"), out
+    assert f"all {buckets} buckets agree" in out
+    assert main(["scen", str(upathfinder.example_scen()), "--map-dir", folder, "--table"]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert len(table) == 1 + buckets + 1 and sum(int(t.split()[1]) for t in table[1:-1]) == 1280
 
 
 # ------------------------------------------------------------------------------------------------ cf range
@@ -144,7 +150,16 @@ def test_plan_text_names_planner_and_times(tmp_path, capsys):
     upathfinder.write_map(tmp_path / "m.map", np.zeros((8, 8), bool))
     assert main(["plan", str(tmp_path / "m.map"), "--start", "0,0", "--goal", "7,7", "--planner", "oracle"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("oracle: found, cost 9.899495") and "predict " in out and "search " in out
+    # every number says what it is: an 8-cell path (7 diagonal moves), its cost, the cells expanded
+    ref = upathfinder.astar(np.zeros((8, 8), bool), (0, 0), (7, 7))
+    assert out.startswith(f"oracle: found a path of 8 cells, cost 9.899495, {ref.expansions} cells expanded, "), out
+    assert "wall time: predict " in out and "search " in out
+    g = np.zeros((3, 9), bool)
+    upathfinder.write_map(tmp_path / "w.map", g)
+    assert main(["plan", str(tmp_path / "w.map"), "--start", "7,1", "--goal", "0,0"]) == 2  # (x, y) given
+    err = capsys.readouterr().err
+    assert "start (7, 1) is out of bounds for a 3x9 grid" in err and "did you mean (1, 7)?" in err, err
+    assert err.count("\n") == 1
     assert main(["plan", str(tmp_path / "m.map"), "--start", "0,0", "--goal", "7,7", "--planner", "oracle",
                  "--json"]) == 0
     j = json.loads(capsys.readouterr().out)

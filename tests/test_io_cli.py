@@ -118,7 +118,9 @@ def test_scen_command_detects_disagreement(tmp_path, small_map, capsys):
     path, _ = small_map
     p = write(tmp_path, "x.scen", f"version 1\n0\t{path.name}\t6\t6\t0\t0\t5\t5\t7.07\n")
     assert main(["scen", str(p), "--map-dir", str(tmp_path)]) == 1
-    assert "0.00% agree" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "0 agree (0.00%)" in out and "1 of 1 buckets disagree" in out
+    assert out.splitlines()[1].split()[:3] == ["0", "1", "0"]  # the disagreeing bucket's line is shown
 
 
 def test_scen_malformed_exit_2(tmp_path, capsys):

@@ -41,6 +41,28 @@ def test_onnxruntime_matches_torch(exported, size, batch):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("h,w", [(40, 60), (7, 13), (64, 61)])
+def test_any_map_size_is_padded_inside_the_graph(exported, h, w):
+    # Sides that are not multiples of the stride: the graph pads with obstacles and crops back, so a C++ user
+    # indexing with the map's own W reads the right cells, with torch's padded prediction as the values.
+    from upathfinder.dataset import make_input
+    from upathfinder.nn.infer import pad_to_multiple
+
+    _, sess = exported
+    model = load_model("upath")
+    rng = np.random.default_rng(h * w)
+    grids = rng.random((2, h, w)) < 0.3
+    goals = np.stack([rng.integers(0, h, 2), rng.integers(0, w, 2)], axis=1)
+    grids[range(2), goals[:, 0], goals[:, 1]] = False
+    y = sess.run(["cf"], {"map": make_input(grids, goals)})[0]
+    assert y.shape == (2, 1, h, w)
+    padded, _ = pad_to_multiple(grids, 2 ** model.config.stages)
+    with torch.inference_mode():
+        ref = model(torch.from_numpy(make_input(padded, goals))).numpy()[:, :, :h, :w]
+    assert np.abs(y - ref).max() < 1e-5
+
+
+@pytest.mark.slow
 def test_graph_interface_and_sidecar(exported):
     path, _ = exported
     m = onnx.load(str(path))

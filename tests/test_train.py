@@ -93,7 +93,7 @@ def test_kill_and_resume_is_exact(tmp_path, kill_training):
 
 def test_time_budget_stop_then_resume(tmp_path):
     s = T.train(cfg(tmp_path, time_budget_s=1e-3, budget_mode="stop"))
-    assert s["stop"] == "time_budget" and s["step"] == 1
+    assert s["stop"] == "time_budget" and s["step"] == 0  # spent by the set-up: no step starts
     assert (tmp_path / "best.safetensors").exists() and (tmp_path / T.CHECKPOINT).exists()
     s2 = T.train(cfg(tmp_path, resume=True))
     assert s2["stop"] == "done" and s2["step"] == 16
@@ -101,6 +101,48 @@ def test_time_budget_stop_then_resume(tmp_path):
     info = json.loads((tmp_path / "fit" / "config.json").read_text())["run"]
     assert info["fit"]["step_s"] > 0 and 1 <= info["total_steps"] <= 800
     assert fit["step"] == info["total_steps"] or fit["stop"] == "time_budget"
+
+
+def _records(out: Path) -> list[dict]:
+    return [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+
+
+def _longest_step_and_validation(recs: list[dict], batch_size: int) -> tuple[float, float]:
+    """From the run's own metrics: its slowest step (train records at every step) and slowest validation."""
+    steps = [batch_size / r["samples_per_s"] for r in recs if r["event"] == "train"]
+    vals = [r.get("val_time_s", 0.0) + r.get("plan", {}).get("time_s", 0.0) for r in recs if r["event"] == "val"]
+    return max(steps, default=0.0), max(vals, default=0.0)
+
+
+@pytest.mark.parametrize("mode", ["stop", "fit"])
+def test_time_budget_is_a_cap(tmp_path, mode):
+    # A recipe of thousands of steps and a 3 s budget: the run's recorded time (set-up and, for fit, the
+    # timing passes included) ends within one step plus one validation of the budget.
+    budget, bs = 3.0, 8
+    s = T.train(cfg(tmp_path, samples=64, epochs=500, batch_size=bs, val_samples=16, val_every_steps=15,
+                    log_every_steps=1, eval_tasks=2, time_budget_s=budget, budget_mode=mode))
+    recs = _records(tmp_path)
+    step_s, val_s = _longest_step_and_validation(recs, bs)
+    info = json.loads((tmp_path / "config.json").read_text())["run"]
+    if mode == "fit":
+        step_s = max(step_s, info["fit"]["step_s"])
+        assert info["fit"]["setup_s"] <= s["elapsed_s"]  # the measuring is part of the recorded time
+    assert s["step"] > 0 and s["stop"] in ("time_budget", "done")
+    if s["stop"] == "time_budget":
+        assert s["elapsed_s"] >= budget
+    assert s["elapsed_s"] <= budget + step_s + val_s + 0.5, (s["elapsed_s"], step_s, val_s)
+    assert sum(r["event"] == "val" for r in recs if r.get("elapsed_s", 0) > budget) <= 1  # only the final one
+
+
+def test_long_recipe_warns_how_to_bound_it(tmp_path, monkeypatch, capsys):
+    import upathfinder.nn.budget as B
+
+    monkeypatch.setattr(B, "LONG_ETA_S", 1e-3)  # this tiny recipe's ETA is "over the limit"
+    T.train(cfg(tmp_path, samples=32, epochs=1))
+    err = capsys.readouterr().err
+    assert err.count("WARNING: this recipe needs about") == 1 and "--time-budget" in err, err
+    T.train(cfg(tmp_path / "b", samples=32, epochs=1, time_budget_s=600))  # bounded: no warning
+    assert "WARNING: this recipe" not in capsys.readouterr().err
 
 
 def _free_port() -> int:

@@ -269,3 +269,23 @@ def test_view_command_rejects_a_map_over_the_limit(tmp_path, capsys):
     assert main(["view", str(tmp_path / "big.map"), "--port", "0"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("upathfinder: error: ") and "600x20 is too large" in err and "\n" not in err
+
+
+def test_a_client_leaving_early_leaves_no_traceback(world, capfd):
+    import socket
+    import struct
+
+    # A 512x512 truth layer is megabytes of JSON: the server is still writing when the reset arrives.
+    body = json.dumps({"map": ["." * 512] * 512, "goal": [0, 0], "diagonal": "squeeze"}).encode()
+    host, port = world["server"].server_address[:2]
+    s = socket.create_connection((host, port), timeout=60)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))  # close = reset, at once
+    s.sendall(b"POST /api/truth HTTP/1.0\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+              + f"Content-Length: {len(body)}\r\n\r\n".encode() + body)
+    s.recv(1)  # the answer has started
+    s.close()
+    for t in list(getattr(world["server"], "_threads", None) or []):
+        t.join(timeout=600)
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "Error" not in err, err
+    assert call(world["url"], "/api/info")[0] == 200  # and it keeps serving

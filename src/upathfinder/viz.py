@@ -1,4 +1,9 @@
-"""Pictures in the style of the UPath paper's Fig. 1: obstacles black, expanded cells magenta, path green."""
+"""Pictures in the style of the UPath paper's Fig. 1: obstacles black, expanded cells magenta, path green.
+
+:data:`PALETTE` and :data:`LEGEND` are the one picture language of ``plan --png``, the report's search figures
+and the viewer (``/api/info`` sends both to the page, which draws with them). A start or goal marker at an edge
+cell is moved inward just enough to stay inside the frame (:func:`marker_centre`, the page's rule too).
+"""
 
 from __future__ import annotations
 
@@ -11,14 +16,37 @@ from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
 from upathfinder.io.atomic import atomic_open
 
-__all__ = ["search_rgb", "save_search_png", "draw_search", "save_figure", "legend_handles"]
+__all__ = ["search_rgb", "save_search_png", "draw_search", "save_figure", "legend_handles", "PALETTE", "LEGEND",
+           "marker_centre"]
 
-OBSTACLE = (0.12, 0.12, 0.12)
-FREE = (1.0, 1.0, 1.0)
-EXPANDED = (0.93, 0.35, 0.93)
-PATH = (0.10, 0.70, 0.20)
-START = (0.10, 0.35, 0.95)
-GOAL = (0.95, 0.20, 0.15)
+#: Colours of a search picture, as #rrggbb (the viewer's page uses these very strings).
+PALETTE = {"obstacle": "#1f1f1f", "free": "#ffffff", "expanded": "#ed59ed", "path": "#1ab333",
+           "start": "#1a59f2", "goal": "#f23326"}
+#: Legend words of a search picture, in legend order (the viewer's legends use them too).
+LEGEND = {"obstacle": "obstacle", "expanded": "expanded cells", "path": "path", "start": "start", "goal": "goal"}
+
+
+def _rgb(hex_colour: str) -> tuple[float, float, float]:
+    return tuple(int(hex_colour[k:k + 2], 16) / 255 for k in (1, 3, 5))
+
+
+OBSTACLE, FREE, EXPANDED, PATH, START, GOAL = (_rgb(PALETTE[k]) for k in
+                                                ("obstacle", "free", "expanded", "path", "start", "goal"))
+
+
+def marker_centre(cell: Sequence[int], shape: Sequence[int], radius: float) -> tuple[float, float]:
+    """Where to centre a marker of ``radius`` (in cells) for ``cell`` (row, col) so that it stays inside the
+    frame: the cell's centre, moved inward at edge cells by what would stick out.
+
+    Example:
+        >>> marker_centre((0, 5), (8, 8), 1.0), marker_centre((3, 3), (8, 8), 1.0)
+        ((0.5, 5.0), (3.0, 3.0))
+    """
+    out = []
+    for v, n in zip(cell, shape, strict=True):
+        lo, hi = -0.5 + radius, n - 0.5 - radius
+        out.append(float(min(max(v, lo), hi)) if lo <= hi else (n - 1) / 2)
+    return out[0], out[1]
 
 
 def search_rgb(grid: np.ndarray, result: SearchResult | None = None) -> np.ndarray:
@@ -45,11 +73,11 @@ def legend_handles(result: SearchResult | None = None) -> list:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    exp = "expanded" if result is None else f"expanded ({result.expansions})"
-    return [Patch(facecolor=OBSTACLE, label="obstacle"), Patch(facecolor=EXPANDED, label=exp),
-            Line2D([], [], color=PATH, lw=2.5, label="path"),
-            Line2D([], [], ls="", marker="o", ms=7, mfc=START, mec="white", label="start"),
-            Line2D([], [], ls="", marker="*", ms=10, mfc=GOAL, mec="white", label="goal")]
+    exp = LEGEND["expanded"] if result is None else f"{LEGEND['expanded']} ({result.expansions:,})"
+    return [Patch(facecolor=OBSTACLE, label=LEGEND["obstacle"]), Patch(facecolor=EXPANDED, label=exp),
+            Line2D([], [], color=PATH, lw=2.5, label=LEGEND["path"]),
+            Line2D([], [], ls="", marker="o", ms=7, mfc=START, mec="white", label=LEGEND["start"]),
+            Line2D([], [], ls="", marker="*", ms=10, mfc=GOAL, mec="white", label=LEGEND["goal"])]
 
 
 def draw_search(ax, grid: np.ndarray, result: SearchResult | None, start: Sequence[int], goal: Sequence[int],
@@ -85,9 +113,11 @@ def draw_search(ax, grid: np.ndarray, result: SearchResult | None, start: Sequen
         ax.plot(cols, rows, color=PATH, lw=max(0.8 * cell, 1.8), solid_capstyle="round",
                 solid_joinstyle="round", zorder=2)
     d = max(1.2 * cell, 9.0)  # marker diameter in points
-    ax.scatter([start[1]], [start[0]], s=d**2, c=[START], marker="o", edgecolors="white",
+    sr, sc = marker_centre(start, grid.shape, 0.5 * d / cell)
+    gr, gc = marker_centre(goal, grid.shape, 0.75 * d / cell)
+    ax.scatter([sc], [sr], s=d**2, c=[START], marker="o", edgecolors="white",
                linewidths=max(0.08 * d, 0.8), zorder=3)
-    ax.scatter([goal[1]], [goal[0]], s=(1.5 * d) ** 2, c=[GOAL], marker="*", edgecolors="white",
+    ax.scatter([gc], [gr], s=(1.5 * d) ** 2, c=[GOAL], marker="*", edgecolors="white",
                linewidths=max(0.06 * d, 0.6), zorder=3)
     ax.set_xlim(-0.5, grid.shape[1] - 0.5)
     ax.set_ylim(grid.shape[0] - 0.5, -0.5)
@@ -120,7 +150,8 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> None:
 
 def save_search_png(path: str | os.PathLike, grid: np.ndarray, result: SearchResult, start: Sequence[int],
                     goal: Sequence[int], title: str | None = None) -> None:
-    """Write a PNG of one search (expanded cells magenta, path green, start blue, goal red) with a legend.
+    """Write a PNG of one search (:data:`PALETTE`: expanded cells magenta, path green, start blue, goal red) with
+    a legend (:data:`LEGEND`).
 
     Example:
         >>> import tempfile, os
@@ -135,7 +166,10 @@ def save_search_png(path: str | os.PathLike, grid: np.ndarray, result: SearchRes
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    side = 7.0 if max(grid.shape) > 128 else 4.5
-    fig, ax = plt.subplots(figsize=(side, side * grid.shape[0] / grid.shape[1] + 0.6))
+    h, w = grid.shape
+    side = 7.0 if max(h, w) > 128 else 4.5
+    # the longer side gets ``side`` inches, so a narrow or a small map is still drawn large enough to read
+    scale = side / max(h, w)
+    fig, ax = plt.subplots(figsize=(max(w * scale, 3.0), h * scale + 0.6))
     draw_search(ax, grid, result, start, goal, title, legend=True)
     save_figure(fig, path)

@@ -108,17 +108,13 @@ def run(args: argparse.Namespace) -> int:
         json.dump(result.to_json(args.planner, predict_s, search_s), sys.stdout)
         sys.stdout.write("\n")
         return 0
-    timing = f"predict {predict_s:.3f} s, search {search_s:.3f} s"
-    if result.found:
-        print(f"{args.planner}: found, cost {result.cost:.6f}, {len(result.path)} cells, "
-              f"{result.expansions} expansions, {result.generated} generated; {timing}")
-    else:
-        print(f"{args.planner}: no path ({result.expansions} expansions); {timing}")
+    print(f"{args.planner}: {_line(result)}; wall time: predict {predict_s:.3f} s, search {search_s:.3f} s")
     return 0
 
 
 def _line(result) -> str:
+    """What the numbers are: ``found a path of 316 cells, cost 424.53, 5,012 cells expanded, 5,380 generated``."""
     if result.found:
-        return (f"found, cost {result.cost:.6f}, {len(result.path)} cells, {result.expansions} expansions, "
-                f"{result.generated} generated")
-    return f"no path ({result.expansions} expansions)"
+        return (f"found a path of {len(result.path):,} cells, cost {result.cost:.6f}, "
+                f"{result.expansions:,} cells expanded, {result.generated:,} generated")
+    return f"no path ({result.expansions:,} cells expanded)"

@@ -16,11 +16,13 @@ __all__ = ["register", "run"]
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scen", help="solve a .scen file, compare with its optimal lengths",
                        description="Solve every row of a Moving AI .scen file with A* and print per-bucket "
-                                   "agreement with the stored optimal lengths (computed under nocut). Exit "
-                                   "status: 0 when every row agrees, 1 when any row disagrees (agreement "
-                                   "below 100%), 2 on bad input.")
+                                   "agreement with the stored optimal lengths (computed under nocut): one "
+                                   "summary line when every bucket agrees, the table of the buckets that do not "
+                                   "otherwise (--table: every bucket). Exit status: 0 when every row agrees, 1 "
+                                   "when any row disagrees (agreement below 100%), 2 on bad input.")
     p.add_argument("scen", help="Moving AI version 1 .scen file")
     p.add_argument("--map-dir", required=True, help="folder holding the scenario's .map files")
+    p.add_argument("--table", action="store_true", help="print every bucket's line, not only disagreeing ones")
     add_diagonal(p, default="nocut")
     p.set_defaults(func=run)
 
@@ -54,13 +56,18 @@ def run(args: argparse.Namespace) -> int:
             s[0] += 1
             s[1] += int(err <= r.tolerance)
             s[2] = max(s[2], err)
-    print(f"{'bucket':>6} {'tasks':>6} {'agree':>6} {'max |err|':>10}")
-    total = agree = 0
-    for b in sorted(stats):
-        n, a, e = stats[b]
-        total += n
-        agree += a
-        print(f"{b:>6} {n:>6} {a:>6} {e:>10.2e}")
-    print(f"{'all':>6} {total:>6} {agree:>6}   ({100.0 * agree / total:.2f}% agree, diagonal={args.diagonal})")
+    total = sum(n for n, _, _ in stats.values())
+    agree = sum(a for _, a, _ in stats.values())
+    shown = [b for b in sorted(stats) if args.table or stats[b][1] < stats[b][0]]
+    if shown:
+        print(f"{'bucket':>6} {'tasks':>6} {'agree':>6} {'max |err|':>10}")
+        for b in shown:
+            n, a, e = stats[b]
+            print(f"{b:>6} {n:>6} {a:>6} {e:>10.2e}")
+    worst = max(e for _, _, e in stats.values())
+    bad = sum(a < n for n, a, _ in stats.values())
+    what = (f"all {len(stats)} buckets agree" if not bad else f"{bad} of {len(stats)} buckets disagree (above)")
+    print(f"{total:,} tasks, {agree:,} agree ({100.0 * agree / total:.2f}%): {what}; largest |error| {worst:.2e}, "
+          f"diagonal={args.diagonal}")
     return 0 if agree == total else 1
 

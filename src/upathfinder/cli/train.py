@@ -3,8 +3,9 @@
 Defaults are the paper recipe (beta-figures 64x64, 512,000 samples, 50 epochs, batch 512, Adam + OneCycle max
 lr 8e-3, grad clip 1.0). Without ``--lr`` the max lr is scaled with the batch, ``8e-3 * min(1, batch / 512)``.
 With ``--time-budget`` the schedule is sized to the budget from the measured step time (``--budget-mode fit``,
-default) or the run just stops there (``stop``). Distributed: ``torchrun --nproc-per-node N -m upathfinder.cli.main
-train ...``.
+default) or the run just stops there (``stop``); either way the budget is a cap: the run ends within one step
+plus one validation of it. Without a budget, a recipe that would take over an hour says so after two steps.
+Distributed: ``torchrun --nproc-per-node N -m upathfinder.cli.main train ...``.
 
 Example:
     upathfinder train --data beta-figures --size 64 --warm-start transpath --skip-gate --batch-size 64 --lr 1e-3 \\
@@ -43,7 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     o.add_argument("--pct-start", type=float, help="OneCycle warm-up fraction (default 0.3)")
     o.add_argument("--grad-clip", type=float, help="max gradient norm, 0 = off (default 1.0)")
     o.add_argument("--max-steps", type=int, help="cap on optimizer steps (schedule sized to it)")
-    o.add_argument("--time-budget", type=float, metavar="S", help="training wall-time budget in seconds")
+    o.add_argument("--time-budget", type=float, metavar="S",
+                   help="cap on the run's wall time in seconds, set-up included (summed over resumes): no step or "
+                        "validation starts after it, so the run ends within one step plus one validation of it")
     o.add_argument("--budget-mode", choices=["fit", "stop"],
                    help="fit (default): size the schedule to the budget; stop: only stop at the budget")
     m = p.add_argument_group("model")

@@ -85,6 +85,10 @@ def check_cell(grid: np.ndarray, cell: Sequence[int], name: str) -> tuple[int, i
         Traceback (most recent call last):
         ...
         upathfinder.errors.InputError: start must be a (row, col) pair of integers, got (True, 0)
+        >>> check_cell(np.zeros((2, 5), bool), (4, 1), "start")  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: start (4, 1) is out of bounds for a 2x5 grid; ... did you mean (1, 4)? ...
     """
     try:
         vals = list(cell)
@@ -95,7 +99,11 @@ def check_cell(grid: np.ndarray, cell: Sequence[int], name: str) -> tuple[int, i
         raise InputError(f"{name} must be a (row, col) pair of integers, got {cell!r}") from None
     h, w = grid.shape
     if not (0 <= r < h and 0 <= c < w):
-        raise InputError(f"{name} ({r}, {c}) is out of bounds for a {h}x{w} grid")
+        hint = ""
+        if 0 <= c < h and 0 <= r < w:  # the swapped pair fits: the usual (x, y) for (row, col) slip
+            hint = (f"; cells are (row, col) with rows 0..{h - 1} and columns 0..{w - 1}: did you mean "
+                    f"({c}, {r})? (Moving AI .scen files and most engines write (x, y) = (col, row))")
+        raise InputError(f"{name} ({r}, {c}) is out of bounds for a {h}x{w} grid{hint}")
     if grid[r, c]:
         raise InputError(f"{name} ({r}, {c}) is an obstacle")
     return r, c

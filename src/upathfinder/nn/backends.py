@@ -208,13 +208,14 @@ def _torch_runner(model, device: torch.device, bf16: bool) -> Runner:
 
 
 def _onnx_cache_path(model) -> Path:
-    from upathfinder.nn.export import OPSET
+    from upathfinder.nn.export import GRAPH_VERSION, OPSET
     from upathfinder.nn.weights import _code_version
     from upathfinder.suites import cache_dir
 
     # Keyed by the tensors themselves (a few ms for 4 MB), not by the sidecar's sha: a model trained or edited
     # in place after loading must never get a graph of its old weights.
-    h = hashlib.sha256(f"{torch.__version__}|{_code_version()}|{OPSET}|{model.config.to_dict()}".encode())
+    h = hashlib.sha256(f"{torch.__version__}|{_code_version()}|{OPSET}|{GRAPH_VERSION}|"
+                       f"{model.config.to_dict()}".encode())
     for k, v in model.state_dict().items():
         h.update(k.encode())
         h.update(v.detach().cpu().contiguous().numpy().tobytes())

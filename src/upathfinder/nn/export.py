@@ -2,9 +2,11 @@
 
 The graph takes exactly :func:`~upathfinder.dataset.make_input`'s layout (plane 0: 1 = obstacle, plane 1: goal
 one-hot) and returns the network's raw cf in [0, 1]; consumers clamp it to ``>= 1e-9`` and search with
-``h = h_oct / max(cf, 1e-9)`` (``docs/onnx.md``). H and W are dynamic multiples of ``2 ** stages``: the
-positional grid is rebuilt inside the graph from the bottleneck size (``Range`` and a division), so one file
-serves 64x64, 128x128 and any other such size. A JSON sidecar beside the file records the weights name and
+``h = h_oct / max(cf, 1e-9)`` (``docs/onnx.md``). H and W are dynamic and any size: inside the graph the map
+is padded with obstacles at the bottom/right up to multiples of ``2 ** stages`` (as ``predict_cf`` does) and
+the output is cropped back, so ``cf`` always has the input's H x W and index ``row * W + col`` of the input.
+The positional grid is rebuilt inside the graph from the bottleneck size (``Range`` and a division), so one
+file serves 64x64, 128x128, 40x60 and any other size. A JSON sidecar beside the file records the weights name and
 sha256 and the tensor spec.
 
 onnx and onnxscript (the exporter's dependencies) are imported only here, on demand: ``pip install -e
@@ -35,10 +37,12 @@ from upathfinder.errors import InputError
 from upathfinder.io.atomic import atomic_write_bytes, atomic_write_text
 
 __all__ = ["export_onnx", "onnx_bytes", "graph_model", "read_sidecar", "check_onnx", "random_maps", "OPSET",
-           "SIDECAR_FORMAT"]
+           "SIDECAR_FORMAT", "GRAPH_VERSION"]
 
 OPSET = 18
 SIDECAR_FORMAT = "upathfinder-onnx"
+#: 2: the graph pads any H x W inside (1: H and W had to be multiples of 2 ** stages).
+GRAPH_VERSION = 2
 
 
 class _GraphPos(nn.Module):
@@ -67,8 +71,27 @@ class _GraphPos(nn.Module):
         return x + self.linear(g).permute(0, 3, 1, 2)
 
 
+class _PadToStride(nn.Module):
+    """Any H x W in, the same H x W out: pad the map with obstacles at the bottom/right up to multiples of
+    ``multiple`` (the outside of a map is a wall, so no new route opens; the goal plane pads with 0), run the
+    network, crop. :func:`~upathfinder.nn.infer.pad_to_multiple` is the same rule in numpy."""
+
+    def __init__(self, net: nn.Module, multiple: int):
+        super().__init__()
+        self.net, self.multiple = net, int(multiple)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h, w = x.shape[2], x.shape[3]
+        m = self.multiple
+        ph, pw = (h + m - 1) // m * m - h, (w + m - 1) // m * m - w
+        walls = nn.functional.pad(x[:, :1], (0, pw, 0, ph), value=1.0)
+        rest = nn.functional.pad(x[:, 1:], (0, pw, 0, ph), value=0.0)
+        return self.net(torch.cat([walls, rest], dim=1))[:, :, :h, :w]
+
+
 def graph_model(model: nn.Module) -> nn.Module:
-    """A copy of ``model`` in eval mode whose positional embeddings compute their grid in the graph.
+    """A copy of ``model`` in eval mode whose positional embeddings compute their grid in the graph, wrapped to
+    take any map size (padded inside with obstacles to multiples of ``2 ** stages``, output cropped back).
 
     Example:
         >>> from upathfinder.nn.model import ModelConfig, UPathNet
@@ -76,11 +99,13 @@ def graph_model(model: nn.Module) -> nn.Module:
         >>> x = torch.rand(1, 2, 16, 24)
         >>> bool(torch.allclose(graph_model(net)(x), net(x)))
         True
+        >>> graph_model(net)(torch.rand(1, 2, 15, 23)).shape
+        torch.Size([1, 1, 15, 23])
     """
     g = copy.deepcopy(model).eval()
     g.pos = _GraphPos(g.pos.linear)
     g.decoder_pos = _GraphPos(g.decoder_pos.linear)
-    return g
+    return _PadToStride(g, 2 ** model.config.stages)
 
 
 def _load(model):
@@ -97,7 +122,7 @@ def onnx_bytes(model, size: int = 64) -> bytes:
     Args:
         model: a :class:`~upathfinder.nn.model.UPathNet` or a weights name / path.
         size: side of the example map used to trace (a multiple of ``2 ** stages``); the graph accepts any
-            batch and any multiple-of-``2 ** stages`` height and width.
+            batch and any height and width (padded inside, see :func:`graph_model`).
 
     Returns:
         The model proto as bytes (weights inline; the default net is ~4 MB).
@@ -122,9 +147,9 @@ def onnx_bytes(model, size: int = 64) -> bytes:
 
     net = graph_model(model).cpu()
     x = torch.zeros(2, model.config.in_channels, int(size), int(size))
-    # Sides are declared as multiples of 2**stages, so the network's own size check holds symbolically.
-    hb, wb = Dim("h_blocks", min=1, max=4096), Dim("w_blocks", min=1, max=4096)
-    shapes = {"x": {0: Dim("batch", min=1, max=1 << 16), 2: m * hb, 3: m * wb}}
+    # Any side: the pad inside makes the network's input a multiple of 2**stages, symbolically.
+    hd, wd = Dim("h", min=1, max=m * 4096), Dim("w", min=1, max=m * 4096)
+    shapes = {"x": {0: Dim("batch", min=1, max=1 << 16), 2: hd, 3: wd}}
     # The exporter logs one warning per missing optional package (torchvision) and warns about its internals.
     log = logging.getLogger("torch.onnx")
     level = log.level
@@ -176,7 +201,7 @@ def export_onnx(model, out: str | os.PathLike, size: int = 64, weights_name: str
     m = 2 ** net.config.stages
     side = {
         "format": SIDECAR_FORMAT,
-        "format_version": 1,
+        "format_version": GRAPH_VERSION,
         "weights": name or meta.get("name"),
         "weights_name": meta.get("name"),
         "weights_sha256": meta.get("sha256"),
@@ -185,7 +210,8 @@ def export_onnx(model, out: str | os.PathLike, size: int = 64, weights_name: str
         "onnx_sha256": hashlib.sha256(data).hexdigest(),
         "input": {"name": "map", "dtype": "float32", "shape": ["N", net.config.in_channels, "H", "W"],
                   "planes": ["obstacle (1 = blocked, 0 = free)", "goal one-hot (1 at the goal cell)"],
-                  "constraint": f"H and W are multiples of {m}; pad with obstacles at the bottom/right"},
+                  "constraint": f"any H and W >= 1 (the graph pads with obstacles to multiples of {m} and crops "
+                                "the output back)"},
         "output": {"name": "cf", "dtype": "float32", "shape": ["N", 1, "H", "W"], "range": "[0, 1]",
                    "heuristic": "h = h_oct / max(cf, 1e-9), h_oct = octile distance to the goal"},
         "traced_size": int(size),

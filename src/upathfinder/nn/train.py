@@ -16,8 +16,10 @@ Schedule and time budget (``budget_mode``):
 * ``"stop"``: ``samples`` x ``epochs`` (or ``max_steps``) define the schedule; the budget only stops the run
   early.
 
-Either way the run stops cleanly at the budget (cumulative training wall time over resumes) and keeps the best
-validation checkpoint.
+Either way the budget is a cap on the run's wall time (set-up and timing passes included, summed over resumes):
+no step or validation starts once it is spent, so the run ends at most one step plus one (final) validation
+after it, and keeps the best validation checkpoint. Without a budget, a run whose estimated time left exceeds an
+hour says so after its first steps, and how to bound it (:func:`upathfinder.nn.budget.eta_warning`).
 
 Determinism and resume: item ``i`` is a pure function of ``(data, size, seed, i)`` (:mod:`upathfinder.dataset`), the
 item order of an epoch is a pure function of ``(seed, epoch)`` (:func:`upathfinder.nn.data.epoch_order`) and the
@@ -51,7 +53,7 @@ import torch
 
 from upathfinder.dataset import LabelledDataset
 from upathfinder.errors import InputError
-from upathfinder.nn.budget import fit_to_budget
+from upathfinder.nn.budget import eta_warning, fit_to_budget, over_budget
 from upathfinder.nn.checkpoint import (
     CHECKPOINT,
     Ema,
@@ -102,6 +104,21 @@ def _build_model(cfg: TrainConfig) -> UPathNet:
                              f"{str(e)[:300]}") from None
     return model
 
+
+
+def _warn_long_eta(cfg: TrainConfig, dd: _Dist, steps_done: int, remaining: int, t_prev: float | None,
+                   last_val: dict, bar) -> float | None:
+    """After this invocation's 2nd step, time that step and warn (once) when the run would take over an hour.
+
+    Returns the clock to pass back on the next call (None once the check is done)."""
+    if steps_done == 1:
+        return time.perf_counter()  # the 1st step includes the loader's start: time the 2nd
+    if steps_done == 2 and t_prev is not None and dd.main:
+        val_s = float(last_val.get("val_time_s", 0.0)) + float(last_val.get("plan", {}).get("time_s", 0.0))
+        msg = eta_warning(cfg, remaining, time.perf_counter() - t_prev, val_s)
+        if msg:
+            _log(msg, bar)
+    return None
 
 
 # ------------------------------------------------------------------------------------------------------ the
@@ -257,9 +274,9 @@ def train(cfg: TrainConfig) -> dict:
         else:
             step, elapsed_prev, best, samples_seen = 0, 0.0, math.inf, 0
             best_plan = -math.inf
-            total_steps, fit_info = planned, {}
+            total_steps, fit_info, fit_val = planned, {}, None
             if cfg.time_budget_s is not None and cfg.budget_mode == "fit":
-                total_steps, fit_info = fit_to_budget(cfg, dd, step_fn, train_ds, batches_from(0), workers,
+                total_steps, fit_info, fit_val = fit_to_budget(cfg, dd, step_fn, train_ds, batches_from(0), workers,
                                                        pin, validator, model, planned, t_start, device)
             sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=total_steps,
                                                         pct_start=cfg.pct_start)
@@ -282,8 +299,8 @@ def train(cfg: TrainConfig) -> dict:
         run_t0 = time.perf_counter()
         last_ckpt_t = run_t0
 
-        def elapsed() -> float:
-            return elapsed_prev + (time.perf_counter() - run_t0)
+        def elapsed() -> float:  # what the budget caps: this invocation from its start, set-up included
+            return elapsed_prev + (time.perf_counter() - t_start)
 
         def write(rec: dict) -> None:
             if metrics is not None:
@@ -314,14 +331,15 @@ def train(cfg: TrainConfig) -> dict:
                     "attribution": "upathfinder" + ("; initial weights TransPath (Kirilenko et al., AAAI 2023)"
                                               if cfg.warm_start else "")}
 
-        def validate() -> dict:
+        def validate(done: dict | None = None) -> dict:
+            """Validate (``done``: this state's validation, already computed and timed), record, keep the best."""
             nonlocal best, best_plan
             val = {}
             if dd.main and validator is not None:
                 t0 = time.perf_counter()
                 em = eval_model()
-                val = validator(em)
-                val["val_time_s"] = time.perf_counter() - t0
+                val = dict(done) if done is not None else validator(em)
+                val["val_time_s"] = val["val_time_s"] if done is not None else time.perf_counter() - t0
                 if val.get("val_loss") is not None and val["val_loss"] < best:
                     best = val["val_loss"]
                     save_model(em, out / "best", weights_meta(val))
@@ -348,13 +366,18 @@ def train(cfg: TrainConfig) -> dict:
         stop_reason = "done"
         loss_acc, loss_n, t_log, s_log = torch.zeros((), device=device), 0, time.perf_counter(), samples_seen
         last_val: dict = {}
-        if step == 0 and ckpt is None:
-            last_val = validate()
+        first_step, eta_t, validated_at = step, None, None
+        if step == 0 and ckpt is None and not dd.broadcast_flags([float(over_budget(cfg, elapsed()))])[0]:
+            last_val, validated_at = validate(fit_val), 0
         while step < total_steps:
+            if dd.broadcast_flags([float(over_budget(cfg, elapsed()))])[0]:
+                stop_reason = "time_budget"  # spent before the first step of this invocation
+                break
             loader = _loader(train_ds, batches_from(step), workers, pin)
             for x, y, m in loader:
                 loss, _ = step_fn(x, y, m, update=True)
                 step += 1
+                eta_t = _warn_long_eta(cfg, dd, step - first_step, total_steps - step, eta_t, last_val, bar)
                 samples_seen += cfg.batch_size
                 loss_acc += loss  # stays on the device: no sync per step
                 loss_n += 1
@@ -368,16 +391,16 @@ def train(cfg: TrainConfig) -> dict:
                     write(rec)
                     bar.set_postfix(loss=f"{rec['loss']:.4g}", sps=f"{sps:.0f}", refresh=False)
                     loss_acc, loss_n, t_log, s_log = torch.zeros((), device=device), 0, now, samples_seen
-                if step % cfg.val_every_steps == 0 and step < total_steps:
+                now = time.perf_counter()
+                flags = [float(now - last_ckpt_t >= cfg.checkpoint_every_s), float(over_budget(cfg, elapsed())),
+                         float(stopper.hit)]
+                flags = dd.broadcast_flags(flags)
+                # a spent budget skips this validation: the final one follows at once
+                if step % cfg.val_every_steps == 0 and step < total_steps and not (flags[1] or flags[2]):
                     last_val = validate()
                     if last_val.get("val_loss") is not None:
                         bar.set_postfix(loss=f"{float(loss):.4g}", val=f"{last_val['val_loss']:.4g}",
                                         refresh=False)
-                now = time.perf_counter()
-                flags = [float(now - last_ckpt_t >= cfg.checkpoint_every_s),
-                         float(cfg.time_budget_s is not None and elapsed() >= cfg.time_budget_s),
-                         float(stopper.hit)]
-                flags = dd.broadcast_flags(flags)
                 if flags[0] or flags[1] or flags[2]:
                     save_ckpt()
                     last_ckpt_t = time.perf_counter()
@@ -390,7 +413,9 @@ def train(cfg: TrainConfig) -> dict:
             if stop_reason != "done":
                 break
         bar.close()
-        last_val = validate() if (step == total_steps or stop_reason != "done") else last_val
+        # a final validation, unless this invocation trained nothing and already validated this state
+        final = step == total_steps or stop_reason != "done"
+        last_val = validate() if final and validated_at != step else last_val
         save_ckpt()
         if dd.main:
             save_model(eval_model(), out / "last", weights_meta(last_val))

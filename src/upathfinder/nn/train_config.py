@@ -103,8 +103,9 @@ class TrainConfig:
     val_every_steps: int = _h("steps between validations (also at the end)", 500)
     log_every_steps: int = _h("steps between metrics.jsonl training records", 10)
     eval_tasks: int = _h("validation tasks for the planning metric (A* expansions ratio); 0 = off", 32)
-    time_budget_s: float | None = _h("stop cleanly after this much training wall time (summed over resumes)",
-                                     None)
+    time_budget_s: float | None = _h("cap on the run's wall time, set-up included (summed over resumes): no step "
+                                     "or validation starts after it, so the run ends within one step plus one "
+                                     "validation of it", None)
     budget_mode: str = _h("'fit': size the schedule to the budget from measured step time; 'stop': only stop",
                           "fit")
     resume: bool = _h("continue from OUT/checkpoint.pt", False)

@@ -20,6 +20,7 @@ import numpy as np
 
 from upathfinder.core.grid import Diagonal, check_cell
 from upathfinder.errors import InputError
+from upathfinder.viz import LEGEND, PALETTE
 
 __all__ = ["MAX_SIDE", "ViewData", "planner_names", "shipped_weights", "parse_grid", "grid_rows",
            "handle_info", "handle_map", "handle_plan", "handle_predict", "handle_truth", "handle_export",
@@ -166,7 +167,8 @@ class ViewData:
 
 
 def handle_info(data: ViewData) -> dict:
-    """``GET /api/info``: planners, generators, the command line's maps and suite, limits."""
+    """``GET /api/info``: planners, generators, the command line's maps and suite, limits, and the colours and
+    legend words of ``plan --png`` (:data:`upathfinder.viz.PALETTE`, :data:`~upathfinder.viz.LEGEND`)."""
     from upathfinder.maps.registry import NAMES
 
     suite = None
@@ -175,7 +177,7 @@ def handle_info(data: ViewData) -> dict:
                  "topology": [str(t) for t in data.suite.topology], "diagonal": data.suite.diagonal}
     return {"planners": planner_names(), "generators": list(NAMES), "diagonals": [d.value for d in Diagonal],
             "maps": [{"name": n, "shape": list(g.shape)} for n, g in data.maps], "suite": suite,
-            "max_side": MAX_SIDE}
+            "max_side": MAX_SIDE, "palette": dict(PALETTE), "legend": dict(LEGEND)}
 
 
 def _index(req: dict, n: int, what: str) -> int:

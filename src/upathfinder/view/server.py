@@ -174,6 +174,14 @@ class ViewServer(ThreadingHTTPServer):
         self.url = f"http://{'[' + host + ']' if ':' in host else host}:{port}/"
 
 
+    def handle_error(self, request, client_address) -> None:
+        # A client that went away early (a closed tab, a reload mid-answer) is not an error of the viewer:
+        # nothing to answer and no traceback in the terminal. Anything else is reported as before.
+        if isinstance(sys.exc_info()[1], ConnectionError | TimeoutError):
+            return
+        super().handle_error(request, client_address)
+
+
 def make_server(data: api.ViewData, host: str = "127.0.0.1", port: int = 8765, log: bool = False) -> ViewServer:
     """Bind a viewer (port 0 picks a free one); call ``serve_forever`` to serve.
 

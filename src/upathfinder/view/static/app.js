@@ -38,11 +38,39 @@ function interp(stops, t) {
   const f = t - i;
   return stops[i].map((a, k) => Math.round(a + (stops[i + 1][k] - a) * f));
 }
-const FREE = [255, 255, 255];
-const WALL = [48, 48, 56];
+// The search picture's colours and words are `plan --png`'s (upathfinder.viz.PALETTE / LEGEND, from /api/info).
+const hexRgb = (h) => [1, 3, 5].map((k) => parseInt(h.slice(k, k + 2), 16));
+const mix = (a, b, t) => a.map((v, k) => Math.round(v + (b[k] - v) * t));
+let PAL = {}, WORDS = {}, FREE = [255, 255, 255], WALL = [31, 31, 31], ORDER = [];
+function setPalette(palette, legend) {
+  PAL = palette;
+  WORDS = legend;
+  FREE = hexRgb(palette.free);
+  WALL = hexRgb(palette.obstacle);
+  const exp = hexRgb(palette.expanded);
+  // expansion order as shades of the expanded colour: light first, dark last
+  ORDER = [mix(exp, [255, 255, 255], 0.75), exp, mix(exp, [0, 0, 0], 0.5)];
+}
+const css = (rgb) => `rgb(${rgb.join(",")})`;
 
 // ---- drawing -----------------------------------------------------------------------------------------------
-function cellPx() { return Math.max(1, Math.floor(512 / Math.max(S.H, S.W))); }
+// Panels are as wide as the zoom says ("fit": the board's width shared by the panels, up to three a row); the
+// canvas has at least one device pixel per screen pixel, so a small map is drawn large, not blurred.
+function panelWidth() {
+  const z = $("zoom").value;
+  if (z !== "fit") return Number(z);
+  const cols = Math.min(3, 1 + Math.max(1, S.planners.length));
+  const free = $("board").clientWidth - 16 * (cols - 1) - 2;
+  return Math.max(300, Math.min(900, Math.floor(free / cols)));
+}
+function applyZoom() {
+  document.documentElement.style.setProperty("--panel-w", `${panelWidth()}px`);
+  if (S.grid) { drawMap(); drawPanels(); }
+}
+function cellPx() {
+  const want = Math.max(512, panelWidth() * (window.devicePixelRatio || 1));
+  return Math.max(1, Math.floor(want / Math.max(S.H, S.W)));
+}
 
 function fitCanvas(canvas) {
   const s = cellPx();
@@ -75,14 +103,26 @@ function paintCells(canvas, colourOf) {
   return ctx;
 }
 
-function marker(ctx, cell, colour) {
+// upathfinder.viz.marker_centre: an edge cell's marker moves inward just enough to stay inside the frame.
+function inside(v, n, rad) { return rad > n / 2 ? n / 2 : Math.min(Math.max(v, rad), n - rad); }
+
+// The start is a circle, the goal a star, as in `plan --png`.
+function marker(ctx, cell, kind) {
   if (!cell) return;
   const s = cellPx();
+  const rad = Math.max(4, s * 0.8) * (kind === "goal" ? 1.3 : 1);
+  const x = inside((cell[1] + 0.5) * s, S.W * s, rad), y = inside((cell[0] + 0.5) * s, S.H * s, rad);
   ctx.beginPath();
-  ctx.arc((cell[1] + 0.5) * s, (cell[0] + 0.5) * s, Math.max(3, s * 0.8), 0, 2 * Math.PI);
-  ctx.fillStyle = colour;
+  if (kind === "goal") {
+    for (let k = 0; k < 10; k++) {
+      const a = -Math.PI / 2 + k * Math.PI / 5, r = k % 2 ? rad * 0.45 : rad;
+      ctx.lineTo(x + r * Math.cos(a), y + r * Math.sin(a));
+    }
+    ctx.closePath();
+  } else ctx.arc(x, y, rad * 0.8, 0, 2 * Math.PI);
+  ctx.fillStyle = PAL[kind];
   ctx.fill();
-  ctx.lineWidth = Math.max(1, s / 4);
+  ctx.lineWidth = Math.max(1, s / 5);
   ctx.strokeStyle = "#fff";
   ctx.stroke();
 }
@@ -93,7 +133,7 @@ function drawPath(ctx, path) {
   ctx.beginPath();
   path.forEach(([r, c], i) => (i ? ctx.lineTo : ctx.moveTo).call(ctx, (c + 0.5) * s, (r + 0.5) * s));
   ctx.lineWidth = Math.max(2, s / 2.5);
-  ctx.strokeStyle = "#e4007c";
+  ctx.strokeStyle = PAL.path;
   ctx.lineJoin = "round";
   ctx.stroke();
 }
@@ -117,8 +157,8 @@ function drawMap() {
     if (S.grid[r][c]) return WALL;
     return layer ? interp(layer.stops, (layer.v(r, c) - layer.lo) / (layer.hi - layer.lo)) : FREE;
   });
-  marker(ctx, S.start, "#10a050");
-  marker(ctx, S.goal, "#d02020");
+  marker(ctx, S.start, "start");
+  marker(ctx, S.goal, "goal");
   $("colorbar-box").hidden = !layer;
   if (layer) {
     const bar = $("colorbar").getContext("2d");
@@ -141,11 +181,30 @@ function drawPanel(el, res) {
   const ctx = paintCells(el.querySelector("canvas"), (r, c) => {
     if (S.grid[r][c]) return WALL;
     const i = order[r * S.W + c];
-    return i < 0 ? FREE : interp(RAMP, res.ordered ? i / n : 0.5);
+    return i < 0 ? FREE : (res.ordered ? interp(ORDER, i / n) : ORDER[1]);
   });
   if (k === res.expanded.length) drawPath(ctx, res.path);
-  marker(ctx, res.start, "#10a050");
-  marker(ctx, res.goal, "#d02020");
+  marker(ctx, res.start, "start");
+  marker(ctx, res.goal, "goal");
+}
+
+// One legend per panel, in `plan --png`'s words; a search that keeps no expansion order says so.
+function legend(el, ordered) {
+  const item = (bg, text, cls) => {
+    const span = document.createElement("span");
+    span.className = "item";
+    const sw = document.createElement("span");
+    sw.className = "swatch " + (cls || "");
+    sw.style.background = bg;
+    span.append(sw, " " + text);
+    return span;
+  };
+  const exp = ordered
+    ? item(`linear-gradient(to right, ${ORDER.map(css).join(", ")})`, `${WORDS.expanded}, light first, dark last`)
+    : item(css(ORDER[1]), `${WORDS.expanded} (this search does not record their order)`);
+  el.replaceChildren(exp, item(PAL.path, WORDS.path, "line"), item(PAL.start, WORDS.start, "dot"),
+                     item(PAL.goal, WORDS.goal, "dot"));
+  el.dataset.ordered = String(ordered);
 }
 
 function drawPanels() {
@@ -164,6 +223,7 @@ function newPanel(res) {
   el.querySelector(".expansions").textContent = String(res.expansions);
   el.querySelector(".time").textContent = (res.time_s * 1000).toFixed(1) + " ms";
   el.title = res.ordered ? "" : "this planner does not report its expansion order";
+  legend(el.querySelector(".legend"), res.ordered);
   return el;
 }
 
@@ -304,7 +364,7 @@ function renderPlanners() {
     x.type = "button";
     x.textContent = "×";
     x.title = `remove ${name}`;
-    x.onclick = () => { S.planners.splice(i, 1); renderPlanners(); };
+    x.onclick = () => { S.planners.splice(i, 1); renderPlanners(); applyZoom(); };
     li.append(x);
     return li;
   }));
@@ -317,6 +377,7 @@ function addPlanner() {
   const name = m ? `${m[1]}:${$("planner-arg").value.trim()}` : form;
   if (!S.planners.includes(name)) S.planners.push(name);
   renderPlanners();
+  applyZoom();
 }
 
 // ---- start-up ----------------------------------------------------------------------------------------------
@@ -333,6 +394,10 @@ function stopPlay() {
 async function init() {
   const info = await (await fetch("/api/info")).json();
   S.info = info;
+  setPalette(info.palette, info.legend);
+  applyZoom();
+  $("zoom").onchange = applyZoom;
+  window.addEventListener("resize", () => { if ($("zoom").value === "fit") applyZoom(); });
   const sources = info.maps.map((m, i) => [`file:${i}`, `${m.name} (${m.shape.join("x")})`]);
   if (info.suite) sources.push(["suite", `suite ${info.suite.name} (${info.suite.tasks} tasks)`]);
   sources.push(["generator", "generator sample"]);
