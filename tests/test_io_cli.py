@@ -111,7 +111,7 @@ def test_scen_command_agrees_with_stored_lengths(shared_data, capsys):
     raw = shared_data / "movingai_bg512" / "raw"
     assert main(["scen", str(raw / "AR0603SR.map.scen"), "--map-dir", str(raw)]) == 0
     out = capsys.readouterr().out
-    assert "100.00% agree" in out and "1280" in out
+    assert out.startswith("1,280 tasks, 1,280 agree (100.00%): all ") and len(out.splitlines()) == 1, out
 
 
 def test_scen_command_detects_disagreement(tmp_path, small_map, capsys):

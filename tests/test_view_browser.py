@@ -117,6 +117,24 @@ def test_click_a_task_run_planners_and_compare_with_the_library(page_and_task):
     page.screenshot(path=str(out))
     assert out.stat().st_size > 10_000
 
+    # One picture language: the panels' legends use plan --png's words, the panels fit the window (not 284 px),
+    # and a search that keeps no expansion order says so instead of showing the order legend.
+    from upathfinder.viz import LEGEND
+
+    legend = page.locator(".panel.result .legend").first.inner_text()
+    assert f"{LEGEND['expanded']}, light first, dark last" in legend
+    assert all(LEGEND[k] in legend for k in ("path", "start", "goal")), legend
+    assert page.locator(".panel.result canvas").first.bounding_box()["width"] > 300
+    page.select_option("#zoom", "600")
+    assert page.locator(".panel.result canvas").first.bounding_box()["width"] > 560
+    page.select_option("#zoom", "fit")
+    page.evaluate("() => { S.planners = ['focal:1.5']; renderPlanners(); }")
+    page.click("#run")
+    page.wait_for_selector("body[data-runs='2']", timeout=300_000)
+    focal = page.locator(".panel.result .legend").first
+    assert focal.get_attribute("data-ordered") == "false"
+    assert "does not record their order" in focal.inner_text() and "light first" not in focal.inner_text()
+
     # Paint a wall, erase an obstacle, download: the .map file holds exactly those two edits.
     free = tuple(int(v) for v in np.argwhere(~grid)[len(np.argwhere(~grid)) // 2])
     wall = tuple(int(v) for v in np.argwhere(grid)[0])

@@ -108,6 +108,6 @@ def fit_to_budget(cfg, dd, step_fn, ds, batches, workers, pin, validator, model,
     info = {"step_s": step_s, "val_s": val_s, "timed_steps": len(timed or passes), "setup_s": used,
             "fit_steps": fit, "planned_steps": planned}
     if dd.main:
-        _log(f"measured {step_s:.3f} s/step (median of {len(timed)}), validation {val_s:.1f} s: "
+        _log(f"measured {step_s:.3f} s/step (median of {len(timed or passes)}), validation {val_s:.1f} s: "
              f"{fit} steps fit the {cfg.time_budget_s:.0f} s budget; schedule = {total} steps")
     return total, info, val

@@ -54,14 +54,25 @@ function setPalette(palette, legend) {
 const css = (rgb) => `rgb(${rgb.join(",")})`;
 
 // ---- drawing -----------------------------------------------------------------------------------------------
-// Panels are as wide as the zoom says ("fit": the board's width shared by the panels, up to three a row); the
-// canvas has at least one device pixel per screen pixel, so a small map is drawn large, not blurred.
+// Panels are as wide as the zoom says. "fit": the largest width at which the map panel and one panel per
+// planner fit the window (trying every number of columns), at least 300 px; the canvas has at least one device
+// pixel per screen pixel, so a small map is drawn large, not blurred.
+const PANEL_EXTRA = 150;  // caption, numbers and legend around a canvas, in px
 function panelWidth() {
   const z = $("zoom").value;
   if (z !== "fit") return Number(z);
-  const cols = Math.min(3, 1 + Math.max(1, S.planners.length));
-  const free = $("board").clientWidth - 16 * (cols - 1) - 2;
-  return Math.max(300, Math.min(900, Math.floor(free / cols)));
+  const n = 1 + Math.max(1, S.planners.length);
+  const board = $("board");
+  const width = board.clientWidth, height = window.innerHeight - board.getBoundingClientRect().top - 16;
+  const aspect = S.grid ? S.H / S.W : 1;
+  let best = 300;
+  for (let cols = 1; cols <= n; cols++) {
+    const rows = Math.ceil(n / cols);
+    const byWidth = (width - 16 * (cols - 1)) / cols;
+    const byHeight = ((height - 16 * (rows - 1)) / rows - PANEL_EXTRA) / aspect + 16;
+    best = Math.max(best, Math.min(byWidth, byHeight));
+  }
+  return Math.floor(Math.min(best, 900));
 }
 function applyZoom() {
   document.documentElement.style.setProperty("--panel-w", `${panelWidth()}px`);
@@ -110,7 +121,8 @@ function inside(v, n, rad) { return rad > n / 2 ? n / 2 : Math.min(Math.max(v, r
 function marker(ctx, cell, kind) {
   if (!cell) return;
   const s = cellPx();
-  const rad = Math.max(4, s * 0.8) * (kind === "goal" ? 1.3 : 1);
+  const px = (S.W * s) / Math.max(1, panelWidth() - 16);  // canvas pixels per screen pixel
+  const rad = Math.max(s * 0.8, 6 * px) * (kind === "goal" ? 1.35 : 1);
   const x = inside((cell[1] + 0.5) * s, S.W * s, rad), y = inside((cell[0] + 0.5) * s, S.H * s, rad);
   ctx.beginPath();
   if (kind === "goal") {
@@ -237,6 +249,7 @@ function setMap(resp) {
   S.goal = resp.goal || null;
   if (resp.diagonal) $("diagonal").value = resp.diagonal;
   $("map-name").textContent = resp.name + ` (${S.H}x${S.W})`;
+  document.documentElement.style.setProperty("--panel-w", `${panelWidth()}px`);  // fit depends on the shape
   clearResults();
 }
 
