@@ -207,7 +207,7 @@ function legend(el, ordered) {
     span.className = "item";
     const sw = document.createElement("span");
     sw.className = "swatch " + (cls || "");
-    sw.style.background = bg;
+    if (cls === "star") { sw.textContent = "★"; sw.style.color = bg; } else sw.style.background = bg;
     span.append(sw, " " + text);
     return span;
   };
@@ -215,7 +215,7 @@ function legend(el, ordered) {
     ? item(`linear-gradient(to right, ${ORDER.map(css).join(", ")})`, `${WORDS.expanded}, light first, dark last`)
     : item(css(ORDER[1]), `${WORDS.expanded} (this search does not record their order)`);
   el.replaceChildren(exp, item(PAL.path, WORDS.path, "line"), item(PAL.start, WORDS.start, "dot"),
-                     item(PAL.goal, WORDS.goal, "dot"));
+                     item(PAL.goal, WORDS.goal, "star"));
   el.dataset.ordered = String(ordered);
 }
 
