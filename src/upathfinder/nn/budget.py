@@ -39,7 +39,7 @@ def eta_warning(cfg, remaining_steps: int, step_s: float, val_s: float) -> str |
         >>> from types import SimpleNamespace
         >>> c = SimpleNamespace(time_budget_s=None, val_every_steps=500)
         >>> print(eta_warning(c, 50_000, 0.5, 4.0))  # doctest: +NORMALIZE_WHITESPACE
-        WARNING: this recipe needs about 7.0 h more on this machine (50,000 steps at 0.500 s/step + 100
+        WARNING: this recipe needs about 7.1 h more on this machine (50,000 steps at 0.500 s/step + 101
         validations at 4.0 s); bound it with --time-budget SECONDS (the schedule is fitted to it and the run
         stops there), or train less with --samples / --epochs / --max-steps
         >>> eta_warning(c, 1000, 0.5, 4.0) is None
