@@ -200,13 +200,15 @@ def test_cli_train(tmp_path, capsys):
 
 def test_train_gpu_script_on_cpu(tmp_path):
     cmd = [sys.executable, str(ROOT / "scripts" / "train_gpu.py"), "--device", "cpu", "--out", str(tmp_path),
-           "--minutes", "0.1", "--size", "16", "--stages", "1", "--hidden", "32", "--attn-blocks", "1",
+           "--minutes", "0.3", "--size", "16", "--stages", "1", "--hidden", "32", "--attn-blocks", "1",
            "--samples", "64", "--epochs", "2", "--batch-size", "8", "--val-samples", "8", "--workers", "1",
            "--eval-tasks", "4", "--no-progress"]
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "OMP_NUM_THREADS": "1"}
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
     s = json.loads(r.stdout.strip().splitlines()[-1])
+    # 18 s: set-up, the schedule's timing passes and validations count against it (the budget is a cap), and
+    # still leave this tiny net steps to train on a loaded machine
     assert s["step"] >= 1 and s["total_wall_s"] < 40
     assert load_model(tmp_path / "best").config.hidden == 32
     assert "s/step" in r.stderr

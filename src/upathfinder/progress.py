@@ -69,8 +69,10 @@ class PlainBar(tqdm):
         parts = [f"{head}{n:g}/{total:g} {unit}s" if total else f"{head}{n:g} {unit}s"]
         if rate:
             parts.append(f"{rate:.1f} {unit}s/s")
-        if getattr(self, "_final", False) or (total and n >= total):
+        if total and n >= total:
             parts.append(f"done in {format_seconds(elapsed)}")
+        elif getattr(self, "_final", False):  # closed before the end: interrupted, or an error
+            parts.append(f"stopped after {format_seconds(elapsed)}")
         elif total and n:
             parts.append(f"ETA {format_seconds((total - n) / rate) if rate else '?'}")
         if d["postfix"]:
