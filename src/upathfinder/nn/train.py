@@ -16,8 +16,10 @@ Schedule and time budget (``budget_mode``):
 * ``"stop"``: ``samples`` x ``epochs`` (or ``max_steps``) define the schedule; the budget only stops the run
   early.
 
-Either way the run stops cleanly at the budget (cumulative training wall time over resumes) and keeps the best
-validation checkpoint.
+Either way the budget is a cap on the run's wall time (set-up and timing passes included, summed over resumes):
+no step or validation starts once it is spent, so the run ends at most one step plus one (final) validation
+after it, and keeps the best validation checkpoint. Without a budget, a run whose estimated time left exceeds an
+hour says so after its first steps, and how to bound it (:func:`upathfinder.nn.budget.eta_warning`).
 
 Determinism and resume: item ``i`` is a pure function of ``(data, file contents, size, seed, i)``
 (:mod:`upathfinder.dataset`; map files are read once, before OUT is written, and their sha256 are kept), the
@@ -53,7 +55,7 @@ import torch
 from upathfinder.dataset import LabelledDataset
 from upathfinder.errors import InputError
 from upathfinder.mapsource import load_sources
-from upathfinder.nn.budget import fit_to_budget
+from upathfinder.nn.budget import eta_warning, fit_to_budget, over_budget
 from upathfinder.nn.checkpoint import CHECKPOINT, Checkpoint, Ema, _rng_state, _set_rng_state, _truncate_metrics
 from upathfinder.nn.data import BatchDataset, batch_loader, rank_batches
 from upathfinder.nn.device import autocast_context, cpu_has_native_bf16
@@ -143,6 +145,19 @@ def distill_target(y: torch.Tensor, teacher, x: torch.Tensor, share: float, devi
     with torch.no_grad(), autocast_context(device, bf16):
         t = teacher(x)[:, 0].float()
     return (1.0 - share) * y + share * t
+def _warn_long_eta(cfg: TrainConfig, dd: _Dist, steps_done: int, remaining: int, t_prev: float | None,
+                   last_val: dict, bar) -> float | None:
+    """After this invocation's 2nd step, time that step and warn (once) when the run would take over an hour.
+
+    Returns the clock to pass back on the next call (None once the check is done)."""
+    if steps_done == 1:
+        return time.perf_counter()  # the 1st step includes the loader's start: time the 2nd
+    if steps_done == 2 and t_prev is not None and dd.main:
+        val_s = float(last_val.get("val_time_s", 0.0)) + float(last_val.get("plan", {}).get("time_s", 0.0))
+        msg = eta_warning(cfg, remaining, time.perf_counter() - t_prev, val_s)
+        if msg:
+            log(msg, bar)
+    return None
 
 
 # ------------------------------------------------------------------------------------------------------ the
@@ -181,6 +196,8 @@ class Trainer:
         self.samples_seen = 0
         self.elapsed_prev = 0.0
         self.fit_info: dict = {}
+        self.fit_val: dict | None = None  # the untrained model's validation, timed while sizing the schedule
+        self.validated_at: int | None = None  # the step this invocation last validated (skips a repeat at the end)
         self.run_t0 = time.perf_counter()
 
     # ------------------------------------------------------------------------------------------- set-up
@@ -282,9 +299,9 @@ class Trainer:
         schedule (to the time budget with ``budget_mode="fit"``)."""
         cfg = self.cfg
         if ckpt is None:
-            self.total_steps, self.fit_info = self.planned, {}
+            self.total_steps, self.fit_info, self.fit_val = self.planned, {}, None
             if cfg.time_budget_s is not None and cfg.budget_mode == "fit":
-                self.total_steps, self.fit_info = fit_to_budget(
+                self.total_steps, self.fit_info, self.fit_val = fit_to_budget(
                     cfg, self.dd, self.step, self.train_ds, self.batches_from(0), self.workers, self.pin,
                     self.validator, self.model, self.planned, self.t_start, self.device)
             self.sched = self._scheduler()
@@ -355,8 +372,13 @@ class Trainer:
         return self.ema.model if self.ema is not None else self.model
 
     def elapsed(self) -> float:
-        """Training wall time, summed over resumes."""
-        return self.elapsed_prev + (time.perf_counter() - self.run_t0)
+        """What the budget caps: the run's wall time, summed over resumes, each invocation from its start (set-up
+        and the schedule's timing passes included)."""
+        return self.elapsed_prev + (time.perf_counter() - self.t_start)
+
+    def over_budget(self) -> bool:
+        """Whether the time budget is spent (every rank agrees: rank 0's clock decides)."""
+        return bool(self.dd.broadcast_flags([float(over_budget(self.cfg, self.elapsed()))])[0])
 
     def write(self, rec: dict) -> None:
         """One ``metrics.jsonl`` record (rank 0)."""
@@ -387,14 +409,16 @@ class Trainer:
                 "ema_decay": cfg.ema_decay, "ema_updates": self.ema.updates if self.ema is not None else None,
                 **self.provenance}
 
-    def validate(self) -> dict:
-        """Validation loss and planning metrics (rank 0), the probe, and the best / best-plan weights."""
+    def validate(self, done: dict | None = None) -> dict:
+        """Validation loss and planning metrics (rank 0), the probe, and the best / best-plan weights.
+
+        ``done``: this state's validation, already computed and timed (the one :func:`fit_to_budget` ran)."""
         val = {}
         if self.dd.main and self.validator is not None:
             t0 = time.perf_counter()
             em = self.eval_model()
-            val = self.validator(em)
-            val["val_time_s"] = time.perf_counter() - t0
+            val = dict(done) if done is not None else self.validator(em)
+            val["val_time_s"] = val["val_time_s"] if done is not None else time.perf_counter() - t0
             if val.get("val_loss") is not None and val["val_loss"] < self.best:
                 self.best = val["val_loss"]
                 save_model(em, self.out / "best", self.weights_meta(val))
@@ -443,14 +467,19 @@ class Trainer:
         t_log, s_log = time.perf_counter(), self.samples_seen
         last_ckpt_t = self.run_t0
         last_val: dict = {}
-        if self.step_count == 0 and not resumed:
-            last_val = self.validate()
+        first_step, eta_t = self.step_count, None
+        if self.step_count == 0 and not resumed and not self.over_budget():
+            last_val, self.validated_at = self.validate(self.fit_val), 0
         while self.step_count < self.total_steps:
+            if self.over_budget():
+                stop_reason = "time_budget"  # spent before the first step of this invocation
+                break
             loader = batch_loader(self.train_ds, self.batches_from(self.step_count), self.workers, self.pin)
             for x, y, m in loader:
                 loss, _ = self.step(x, y, m, update=True)
                 self.step_count += 1
                 step = self.step_count
+                eta_t = _warn_long_eta(cfg, dd, step - first_step, self.total_steps - step, eta_t, last_val, bar)
                 self.samples_seen += cfg.batch_size
                 loss_acc += loss  # stays on the device: no sync per step
                 loss_n += 1
@@ -464,16 +493,16 @@ class Trainer:
                     self.write(rec)
                     bar.set_postfix(loss=f"{rec['loss']:.4g}", sps=f"{sps:.0f}", refresh=False)
                     loss_acc, loss_n, t_log, s_log = torch.zeros((), device=device), 0, now, self.samples_seen
-                if step % cfg.val_every_steps == 0 and step < self.total_steps:
+                now = time.perf_counter()
+                flags = [float(now - last_ckpt_t >= cfg.checkpoint_every_s), float(over_budget(cfg, self.elapsed())),
+                         float(stopper.hit)]
+                flags = dd.broadcast_flags(flags)
+                # a spent budget skips this validation: the final one follows at once
+                if step % cfg.val_every_steps == 0 and step < self.total_steps and not (flags[1] or flags[2]):
                     last_val = self.validate()
                     if last_val.get("val_loss") is not None:
                         bar.set_postfix(loss=f"{float(loss):.4g}", val=f"{last_val['val_loss']:.4g}",
                                         refresh=False)
-                now = time.perf_counter()
-                flags = [float(now - last_ckpt_t >= cfg.checkpoint_every_s),
-                         float(cfg.time_budget_s is not None and self.elapsed() >= cfg.time_budget_s),
-                         float(stopper.hit)]
-                flags = dd.broadcast_flags(flags)
                 if flags[0] or flags[1] or flags[2]:
                     self.save()
                     last_ckpt_t = time.perf_counter()
@@ -507,7 +536,9 @@ class Trainer:
             self.run_t0 = time.perf_counter()
             stop_reason, last_val = self._loop(stopper, resumed)
             step = self.step_count
-            last_val = self.validate() if (step == self.total_steps or stop_reason != "done") else last_val
+            # a final validation, unless this invocation trained nothing and already validated this state
+            final = step == self.total_steps or stop_reason != "done"
+            last_val = self.validate() if final and self.validated_at != step else last_val
             self.save()
             if dd.main:
                 save_model(self.eval_model(), self.out / "last", self.weights_meta(last_val))

@@ -149,8 +149,9 @@ class TrainConfig:
     val_every_steps: int = _h("steps between validations (also at the end)", 500, flag="val-every", metavar="STEPS")
     log_every_steps: int = _h("steps between metrics.jsonl training records", 10, flag="log-every", metavar="STEPS")
     eval_tasks: int = _h("validation tasks for the planning metric (A* expansions ratio); 0 = off", 32)
-    time_budget_s: float | None = _h("stop cleanly after this much training wall time (summed over resumes)",
-                                     None, flag="time-budget", metavar="S", group="optimisation")
+    time_budget_s: float | None = _h("cap on the run's wall time, set-up included (summed over resumes): no step "
+                                     "or validation starts after it, so the run ends within one step plus one "
+                                     "validation of it", None, flag="time-budget", metavar="S", group="optimisation")
     budget_mode: Literal["fit", "stop"] = _h("'fit': size the schedule to the budget from measured step time; "
                                              "'stop': only stop", "fit")
     resume: bool = _h("continue from OUT/checkpoint.pt", False, group="run")
@@ -290,7 +291,7 @@ def cli_options() -> list[CliOption]:
     Example:
         >>> opts = {o.field: o for o in cli_options()}
         >>> opts["skips"].flags, opts["num_workers"].flags, opts["bf16"].flags, opts["loss"].choices
-        (('--no-skips',), ('--workers',), ('--bf16', '--no-bf16'), ('l2', 'l2+inv-cf', 'l2-asym'))
+        (('--no-skips',), ('--workers',), ('--bf16', '--no-bf16'), ('l2', 'l2+inv-cf', 'l2-asym', 'l2+rank'))
     """
     hints = typing.get_type_hints(TrainConfig)
     out, group = [], "run"
