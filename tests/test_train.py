@@ -93,7 +93,7 @@ def test_kill_and_resume_is_exact(tmp_path, kill_training):
 
 def test_time_budget_stop_then_resume(tmp_path):
     s = T.train(cfg(tmp_path, time_budget_s=1e-3, budget_mode="stop"))
-    assert s["stop"] == "time_budget" and s["step"] == 1
+    assert s["stop"] == "time_budget" and s["step"] == 0  # spent by the set-up: no step starts
     assert (tmp_path / "best.safetensors").exists() and (tmp_path / T.CHECKPOINT).exists()
     s2 = T.train(cfg(tmp_path, resume=True))
     assert s2["stop"] == "done" and s2["step"] == 16
@@ -101,6 +101,55 @@ def test_time_budget_stop_then_resume(tmp_path):
     info = json.loads((tmp_path / "fit" / "config.json").read_text())["run"]
     assert info["fit"]["step_s"] > 0 and 1 <= info["total_steps"] <= 800
     assert fit["step"] == info["total_steps"] or fit["stop"] == "time_budget"
+
+
+def _records(out: Path) -> list[dict]:
+    return [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+
+
+def _longest_step_and_validation(recs: list[dict], batch_size: int) -> tuple[float, float]:
+    """From the run's own metrics: its slowest step (train records at every step) and slowest validation."""
+    steps = [batch_size / r["samples_per_s"] for r in recs if r["event"] == "train"]
+    vals = [r.get("val_time_s", 0.0) + r.get("plan", {}).get("time_s", 0.0) for r in recs if r["event"] == "val"]
+    return max(steps, default=0.0), max(vals, default=0.0)
+
+
+@pytest.mark.parametrize("mode", ["stop", "fit"])
+def test_time_budget_is_a_cap(tmp_path, mode):
+    # A recipe of thousands of steps and an 8 s budget (well above this tiny net's set-up, even on a loaded
+    # machine): the run's recorded time (set-up and, for fit, the timing passes included) ends within one step
+    # plus one validation of the budget.
+    budget, bs = 8.0, 8
+    T.train(cfg(tmp_path / "warm", samples=8, epochs=1, eval_tasks=2))  # compiled kernels: a short set-up below
+    s = T.train(cfg(tmp_path / "run", samples=64, epochs=500, batch_size=bs, val_samples=16, val_every_steps=15,
+                    log_every_steps=1, eval_tasks=2, time_budget_s=budget, budget_mode=mode))
+    recs = _records(tmp_path / "run")
+    step_s, val_s = _longest_step_and_validation(recs, bs)
+    info = json.loads((tmp_path / "run" / "config.json").read_text())["run"]
+    # What ran before the first budget check (set-up, and for fit its timing passes and the step-0
+    # validation) cannot be cut short; a machine so loaded that it outlasts the budget moves the limit.
+    before = recs[0]["elapsed_s"] if recs else 0.0
+    if mode == "fit":
+        step_s = max(step_s, info["fit"]["step_s"])
+        before = info["fit"]["setup_s"]
+        assert before <= s["elapsed_s"]  # the measuring is part of the recorded time
+    assert s["stop"] in ("time_budget", "done")
+    if s["stop"] == "time_budget":
+        assert s["elapsed_s"] >= budget
+    limit = max(budget, before) + step_s + val_s + 1.0
+    assert s["elapsed_s"] <= limit, (s["elapsed_s"], before, step_s, val_s)
+    assert sum(r["event"] == "val" for r in recs if r.get("elapsed_s", 0) > max(budget, before)) <= 1  # the last
+
+
+def test_long_recipe_warns_how_to_bound_it(tmp_path, monkeypatch, capsys):
+    import upathfinder.nn.budget as B
+
+    monkeypatch.setattr(B, "LONG_ETA_S", 1e-3)  # this tiny recipe's ETA is "over the limit"
+    T.train(cfg(tmp_path, samples=32, epochs=1))
+    err = capsys.readouterr().err
+    assert err.count("WARNING: this recipe needs about") == 1 and "--time-budget" in err, err
+    T.train(cfg(tmp_path / "b", samples=32, epochs=1, time_budget_s=600))  # bounded: no warning
+    assert "WARNING: this recipe" not in capsys.readouterr().err
 
 
 def _free_port() -> int:
@@ -152,13 +201,15 @@ def test_cli_train(tmp_path, capsys):
 def test_train_gpu_script_on_cpu(tmp_path):
     cmd = [sys.executable, str(ROOT / "scripts" / "release" / "train_gpu.py"), "--device", "cpu",
            "--out", str(tmp_path),
-           "--minutes", "0.1", "--size", "16", "--stages", "1", "--hidden", "32", "--attn-blocks", "1",
+           "--minutes", "0.3", "--size", "16", "--stages", "1", "--hidden", "32", "--attn-blocks", "1",
            "--samples", "64", "--epochs", "2", "--batch-size", "8", "--val-samples", "8", "--workers", "1",
            "--eval-tasks", "4", "--no-progress"]
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "OMP_NUM_THREADS": "1"}
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
     s = json.loads(r.stdout.strip().splitlines()[-1])
+    # 18 s: set-up, the schedule's timing passes and validations count against it (the budget is a cap), and
+    # still leave this tiny net steps to train on a loaded machine
     assert s["step"] >= 1 and s["total_wall_s"] < 40
     assert load_model(tmp_path / "best").config.hidden == 32
     assert "s/step" in r.stderr

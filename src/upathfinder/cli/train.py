@@ -4,8 +4,9 @@ maps.
 Defaults are the paper recipe (beta-figures 64x64, 512,000 samples, 50 epochs, batch 512, Adam + OneCycle max
 lr 8e-3, grad clip 1.0). Without ``--lr`` the max lr is scaled with the batch, ``8e-3 * min(1, batch / 512)``.
 With ``--time-budget`` the schedule is sized to the budget from the measured step time (``--budget-mode fit``,
-default) or the run just stops there (``stop``). Distributed: ``torchrun --nproc-per-node N -m upathfinder.cli.main
-train ...``.
+default) or the run just stops there (``stop``); either way the budget is a cap: the run ends within one step
+plus one validation of it. Without a budget, a recipe that would take over an hour says so after two steps.
+Distributed: ``torchrun --nproc-per-node N -m upathfinder.cli.main train ...``.
 
 Example:
     upathfinder train --data beta-figures --size 64 --warm-start transpath --skip-gate --batch-size 64 --lr 1e-3 \\

@@ -46,7 +46,7 @@ from upathfinder.io.atomic import atomic_write_text
 from upathfinder.io.suite import Suite
 from upathfinder.planners import AStarPlanner, GuidedPlanner, LearnedPlanner, Planner, get_planner, share_guides
 from upathfinder.procs import check_workers
-from upathfinder.progress import progress as _progress
+from upathfinder.progress import PhaseBars
 from upathfinder.scoring import keep_mask
 from upathfinder.suites import resolve_suite
 
@@ -165,7 +165,7 @@ class Evaluator:
         needs_h = lead.heuristic_key() not in (None, ("octile",))
         if desc is None:
             desc = lead.name if len(group) == 1 else f"{lead.name} +{len(group) - 1} sharing its heuristic"
-        bar = _progress(total=m * len(group), desc=desc, unit="task", disable=None if self.show_progress else True)
+        bars = PhaseBars(desc, m, m * len(group), predict=needs_h, disable=None if self.show_progress else True)
         predict_s = 0.0
         try:
             if m == 0:
@@ -173,7 +173,7 @@ class Evaluator:
             elif not needs_h:
                 for p, spec in zip(group, specs, strict=True):
                     t0 = time.perf_counter()
-                    self._pool.search(idx, None, spec, out[p.name], np.arange(m), bar.update)
+                    self._pool.search(idx, None, spec, out[p.name], np.arange(m), bars.searched)
                     search_s[p.name] += time.perf_counter() - t0
             else:
                 if key not in self._warm:  # once per heuristic: model load, device init (untimed)
@@ -186,18 +186,20 @@ class Evaluator:
                 for a in range(0, m, block):
                     sel = idx[a:a + block]
                     t0 = time.perf_counter()
-                    heur = lead.heuristics(s.maps[sel], s.goals[sel], s.diagonal, batch_size)
+                    with bars.predicting():
+                        heur = lead.heuristics(s.maps[sel], s.goals[sel], s.diagonal, batch_size)
                     predict_s += time.perf_counter() - t0
+                    bars.predicted(a + sel.size)
                     if heur is not None and np.shape(heur) != (sel.size, h, w):
                         raise InputError(f"planner {lead.name!r}: heuristics have shape {np.shape(heur)}, "
                                          f"expected {(sel.size, h, w)}")
                     for p, spec in zip(group, specs, strict=True):
                         t1 = time.perf_counter()
-                        self._pool.search(sel, heur, spec, out[p.name], np.arange(a, a + sel.size), bar.update)
+                        self._pool.search(sel, heur, spec, out[p.name], np.arange(a, a + sel.size), bars.searched)
                         search_s[p.name] += time.perf_counter() - t1
                     del heur
         finally:
-            bar.close()
+            bars.close()
         runs = {}
         for p in group:
             o = out[p.name]

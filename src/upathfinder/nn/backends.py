@@ -244,13 +244,14 @@ _DIGESTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _graph_cache_path(model, kind: str) -> Path:
-    from upathfinder.nn.export import OPSET
+    from upathfinder.nn.export import GRAPH_VERSION, OPSET
     from upathfinder.nn.quantize import RECIPE_VERSION
     from upathfinder.nn.weights import _code_version
     from upathfinder.suites import cache_dir
 
     recipe = f"|int8-{RECIPE_VERSION}" if kind == "int8" else ""
-    h = hashlib.sha256(f"{torch.__version__}|{_code_version()}|{OPSET}|{weights_digest(model)}{recipe}".encode())
+    h = hashlib.sha256(f"{torch.__version__}|{_code_version()}|{OPSET}|{GRAPH_VERSION}|{weights_digest(model)}"
+                       f"{recipe}".encode())
     name = (getattr(model, "meta", None) or {}).get("name", "model")
     tag = "" if kind == "fp32" else f"-{kind}"
     return cache_dir() / "onnx" / f"{name}{tag}-{h.hexdigest()[:20]}.onnx"
