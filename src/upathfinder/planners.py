@@ -1,10 +1,12 @@
 """Planners: one interface over the core searches (same tie rule, same counting, comparable expansions).
 
 ``get_planner(name)`` understands ``astar``, ``wastar:W``, ``upath[:WEIGHTS]``, ``transpath``, ``oracle``
-(A* with some heuristic and weight) and ``bounded:B[:WEIGHTS]``, ``focal:B[:WEIGHTS]`` (a learned guide with a
-guaranteed cost <= B * optimum, see :mod:`upathfinder.core.focal`); ``HeuristicPlanner`` wraps any heuristic a
-user computes in Python. ``planner.prepare(grid, goal)`` computes the heuristic of one goal once (the network
-sees only the map and the goal), and ``plan_many(grid, goal, starts)`` reuses it for many starts.
+(A* with some heuristic and weight), ``jps`` (jump point search: its expansions count jump points),
+``flowfield`` (one backward Dijkstra per goal, every start descends it) and
+``bounded:B[:WEIGHTS]``, ``focal:B[:WEIGHTS]`` (a learned guide with a guaranteed cost <= B * optimum, see
+:mod:`upathfinder.core.focal`); ``HeuristicPlanner`` wraps any heuristic a user computes in Python.
+``planner.prepare(grid, goal)`` computes the heuristic of one goal once (the network sees only the map and the
+goal), and ``plan_many(grid, goal, starts)`` reuses it for many starts.
 """
 
 from __future__ import annotations
@@ -12,26 +14,31 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
 from upathfinder.core.astar import BatchResult, astar, astar_batch, check_heuristic, check_weight
 from upathfinder.core.dijkstra import CF_FLOOR, dijkstra_batch
+from upathfinder.core.flowfield import descend, descend_batch
 from upathfinder.core.focal import bounded_astar, bounded_batch, check_bound, focal_batch, focal_search
 from upathfinder.core.grid import Diagonal, check_cell, check_grid, octile_batch
+from upathfinder.core.jps import check_jps, jps, jps_batch
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
 
 __all__ = ["Planner", "AStarPlanner", "OraclePlanner", "LearnedPlanner", "HeuristicPlanner", "GuidedPlanner",
-           "BoundedPlanner", "FocalPlanner", "PreparedGoal", "get_planner", "PLANNER_HELP", "FOCAL_DEFAULT_KEY",
+           "BoundedPlanner", "FocalPlanner", "JPSPlanner",
+           "FlowFieldPlanner", "PreparedGoal", "get_planner", "PLANNER_HELP", "FOCAL_DEFAULT_KEY",
            "octile_batch"]
 
-PLANNER_HELP = ("astar | wastar:W | upath[:WEIGHTS] | transpath | oracle | bounded:B[:WEIGHTS] | "
+PLANNER_HELP = ("astar | wastar:W | jps | flowfield | upath[:WEIGHTS] | transpath | oracle | bounded:B[:WEIGHTS] | "
                 "focal:B[:WEIGHTS] | focal-h:B[:WEIGHTS] | focal-gh:B[:WEIGHTS]")
 #: FOCAL order of ``focal:B``: g + the learned h. Measured on UPF-64 (docs/benchmarks.md, bench_bounds.py):
 #: fewer expansions than ordering by h alone at every bound, and more optimal paths (h alone is greedy inside
 #: the bound and drifts to its edge). ``focal-h:B`` keeps the other order.
 FOCAL_DEFAULT_KEY = "gh"
+_WARM: set[type] = set()  # planner classes whose compiled search this process has loaded
 
 
 @dataclass
@@ -47,6 +54,13 @@ class Planner:
     name: str
     weight: float = 1.0
     learned: bool = field(default=False, init=False)
+    #: The batch search the evaluation's workers run (``astar``: ``astar_batch`` with the heuristics; ``jps``).
+    search_kind: ClassVar[str] = "astar"
+    #: What ``SearchResult.expansions`` counts for this planner (``cells``; JPS: ``jump points``).
+    expands: ClassVar[str] = "cells"
+
+    def check_rules(self, diagonal: Diagonal | str) -> None:
+        """Refuse a move rule this planner cannot search (one line), before any work; every rule passes here."""
 
     def heuristics(self, grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | str,
                    batch_size: int = 32) -> np.ndarray | None:
@@ -83,6 +97,7 @@ class Planner:
             >>> [pg.plan(s).expansions for s in [(0, 0), (7, 0)]]
             [7, 7]
         """
+        self.check_rules(diagonal)
         grid = check_grid(grid)
         t = check_cell(grid, goal, "goal")
         h = self.heuristics(grid[None], np.array([t], dtype=np.int64), diagonal, 1)
@@ -118,7 +133,11 @@ class Planner:
         return r, t1 - t0, time.perf_counter() - t1
 
     def warm_up(self) -> None:
-        """Load whatever the planner needs before its first prediction (weights); nothing for octile planners."""
+        """Load what the planner needs before its first timed call: its compiled search (numba's disk cache,
+        about a second on first use in a process; once per planner class) and, for learned planners, weights."""
+        if type(self) not in _WARM:
+            self.search(np.zeros((2, 2), bool), (0, 0), (1, 1), None, Diagonal.NOCUT)
+            _WARM.add(type(self))
 
     def plan_many(self, grid: np.ndarray, goal: Sequence[int], starts: Sequence[Sequence[int]],
                   diagonal: Diagonal | str = Diagonal.SQUEEZE) -> list[SearchResult]:
@@ -158,11 +177,63 @@ class AStarPlanner(Planner):
 
 
 @dataclass
+class JPSPlanner(Planner):
+    """Jump point search: optimal like A*, ``nocut`` only; its expansions are jump points (not comparable with
+    A*'s cell expansions).
+
+    Example:
+        >>> p = get_planner("jps")
+        >>> r = p.plan(np.zeros((8, 8), bool), (0, 0), (7, 7), diagonal="nocut")
+        >>> round(r.cost, 4), len(r.path), r.expansions
+        (9.8995, 8, 1)
+    """
+
+    search_kind: ClassVar[str] = "jps"
+    expands: ClassVar[str] = "jump points"
+
+    def check_rules(self, diagonal):
+        check_jps(diagonal)
+
+    def search_batch(self, grids, starts, goals, heuristics, diagonal):
+        return jps_batch(grids, starts, goals, diagonal=diagonal)
+
+    def search(self, grid, start, goal, heuristic, diagonal, record_order=False):
+        return jps(grid, start, goal, diagonal=diagonal, record_order=record_order)
+
+
+@dataclass
 class OraclePlanner(Planner):
     """A* guided by the exact h*: the lower limit of expansions for this tie rule."""
 
     def heuristics(self, grids, goals, diagonal, batch_size=32):
         return dijkstra_batch(grids, goals, diagonal)
+
+
+@dataclass
+class FlowFieldPlanner(OraclePlanner):
+    """The exact flow field: one backward Dijkstra from the goal (its heuristic phase, shared by every start of
+    that goal through ``prepare`` / ``plan_many``), then each start descends it (optimal; the tie rule is in
+    :mod:`upathfinder.core.flowfield`). Its expansions are the cells the backward search settled.
+
+    Example:
+        >>> p = get_planner("flowfield")
+        >>> [round(r.cost, 3) for r in p.plan_many(np.zeros((8, 8), bool), (7, 7), [(0, 0), (7, 0), (7, 6)])]
+        [9.899, 7.0, 1.0]
+    """
+
+    search_kind: ClassVar[str] = "descend"
+    expands: ClassVar[str] = "cells settled by the backward search"
+
+    def search_batch(self, grids, starts, goals, heuristics, diagonal):
+        if heuristics is None:
+            heuristics = self.heuristics(grids, goals, diagonal)
+        return descend_batch(grids, heuristics, starts, goals, diagonal)
+
+    def search(self, grid, start, goal, heuristic, diagonal, record_order=False):
+        # a descent expands nothing in order: ``order`` stays None (the viewer draws the settled cells)
+        if heuristic is None:
+            heuristic = self.heuristics(grid[None], np.array([goal], dtype=np.int64), diagonal)[0]
+        return descend(grid, heuristic, start, goal, diagonal)
 
 
 @dataclass
@@ -230,8 +301,9 @@ class LearnedPlanner(Planner):
         self.learned = True
 
     def warm_up(self) -> None:
-        """Load the weights now (so that the first ``plan_timed`` measures prediction, not loading)."""
+        """Load the weights and the search now (so that the first ``plan_timed`` measures prediction, not loading)."""
         _ = self.model
+        super().warm_up()
 
     @property
     def model(self):
@@ -332,7 +404,8 @@ def get_planner(name: str, *, device: str = "cpu", fast: bool = False, backend: 
     """Build a planner from its command-line name (the one place planner names are parsed).
 
     Args:
-        name: ``astar``, ``wastar:W``, ``upath`` (shipped default), ``upath:PATH_OR_NAME``, ``transpath``,
+        name: ``astar``, ``wastar:W``, ``jps`` (jump point search, ``nocut`` only), ``flowfield``,
+            ``upath`` (shipped default), ``upath:PATH_OR_NAME``, ``transpath``,
             ``oracle``, ``bounded:B[:WEIGHTS]``, ``focal:B[:WEIGHTS]`` (FOCAL ordered by
             :data:`FOCAL_DEFAULT_KEY`), ``focal-h:B[:WEIGHTS]`` / ``focal-gh:B[:WEIGHTS]`` (FOCAL ordered by
             h / by g + h). B >= 1; WEIGHTS as for ``upath`` (default: the shipped default model).
@@ -355,6 +428,10 @@ def get_planner(name: str, *, device: str = "cpu", fast: bool = False, backend: 
         return AStarPlanner(name, check_weight(_number(name, arg, "weight", "wastar:2")))
     if kind == "oracle" and not arg:
         return OraclePlanner(name)
+    if kind == "jps" and not arg:
+        return JPSPlanner(name)
+    if kind == "flowfield" and not arg:
+        return FlowFieldPlanner(name)
     if kind == "transpath" and not arg:
         return _learned(name, "transpath", device, fast, backend)
     if kind == "upath":

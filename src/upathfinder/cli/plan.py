@@ -20,7 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "cost, path length, expansions, generated, and the wall time of the "
                                    "prediction (heuristic) and search phases. --json prints one object with "
                                    "the keys planner, found, cost (null when not found), expansions, "
-                                   "generated, predict_s, search_s, path ([[row, col], ...]). Loading "
+                                   "expansions_of (cells, or jump points for jps), generated, predict_s, "
+                                   "search_s, path ([[row, col], ...]). Loading "
                                    "weights is not timed. With --starts, every start of the file is solved "
                                    "to the goal with one heuristic computation (--json: a list).")
     p.add_argument("map", help="Moving AI .map file")
@@ -90,11 +91,12 @@ def run(args: argparse.Namespace) -> int:
         starts = read_starts(args.starts)
         results = planner.plan_many(grid, args.goal, starts, diagonal=args.diagonal)
         if args.json:
-            json.dump([{"start": list(s), **r.to_json()} for s, r in zip(starts, results, strict=True)], sys.stdout)
+            json.dump([{"start": list(s), **r.to_json(), "expansions_of": planner.expands}
+                       for s, r in zip(starts, results, strict=True)], sys.stdout)
             sys.stdout.write("\n")
             return 0
         for s, r in zip(starts, results, strict=True):
-            print(f"{s[0]},{s[1]}: " + _line(r))
+            print(f"{s[0]},{s[1]}: " + _line(r, planner.expands))
         print(f"{args.planner}: {len(starts)} starts to {args.goal[0]},{args.goal[1]}, one heuristic computation, "
               f"{sum(r.found for r in results)} found")
         return 0
@@ -103,22 +105,23 @@ def run(args: argparse.Namespace) -> int:
         from upathfinder.viz import save_search_png
 
         save_search_png(args.png, grid, result, args.start, args.goal,
-                        title=f"{args.planner}: cost {result.cost:.3f}, {result.expansions} expansions")
+                        title=f"{args.planner}: cost {result.cost:.3f}, {_count(result, planner.expands)}")
     if args.json:
-        json.dump(result.to_json(args.planner, predict_s, search_s), sys.stdout)
+        json.dump({**result.to_json(args.planner, predict_s, search_s), "expansions_of": planner.expands},
+                  sys.stdout)
         sys.stdout.write("\n")
         return 0
-    timing = f"predict {predict_s:.3f} s, search {search_s:.3f} s"
-    if result.found:
-        print(f"{args.planner}: found, cost {result.cost:.6f}, {len(result.path)} cells, "
-              f"{result.expansions} expansions, {result.generated} generated; {timing}")
-    else:
-        print(f"{args.planner}: no path ({result.expansions} expansions); {timing}")
+    print(f"{args.planner}: {_line(result, planner.expands)}; predict {predict_s:.3f} s, search {search_s:.3f} s")
     return 0
 
 
-def _line(result) -> str:
+def _count(result, expands: str) -> str:
+    # JPS counts jump points: say so, so that nobody compares them with A*'s cell expansions
+    return f"{result.expansions} expansions" if expands == "cells" else f"{result.expansions} {expands} expanded"
+
+
+def _line(result, expands: str = "cells") -> str:
     if result.found:
-        return (f"found, cost {result.cost:.6f}, {len(result.path)} cells, {result.expansions} expansions, "
+        return (f"found, cost {result.cost:.6f}, {len(result.path)} cells, {_count(result, expands)}, "
                 f"{result.generated} generated")
-    return f"no path ({result.expansions} expansions)"
+    return f"no path ({_count(result, expands)})"

@@ -12,15 +12,21 @@ from upathfinder.cli.common import add_diagonal, input_dir, input_file
 
 __all__ = ["register", "run"]
 
+_BLOCK = 64  # tasks per heuristics call: bounds the per-task heuristic maps a learned planner holds
+
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from upathfinder.planners import PLANNER_HELP
+
     p = sub.add_parser("scen", help="solve a .scen file, compare with its optimal lengths",
-                       description="Solve every row of a Moving AI .scen file with A* and print per-bucket "
-                                   "agreement with the stored optimal lengths (computed under nocut). Exit "
-                                   "status: 0 when every row agrees, 1 when any row disagrees (agreement "
+                       description="Solve every row of a Moving AI .scen file with A* (or --planner) and "
+                                   "print per-bucket agreement with the stored optimal lengths (computed under "
+                                   "nocut). Exit status: 0 when every row agrees, 1 when any row disagrees (agreement "
                                    "below 100%), 2 on bad input.")
     p.add_argument("scen", help="Moving AI version 1 .scen file")
     p.add_argument("--map-dir", required=True, help="folder holding the scenario's .map files")
+    p.add_argument("--planner", default="astar",
+                   help=f"{PLANNER_HELP} (default astar); any planner, each row's cost compared with the file's")
     add_diagonal(p, default="nocut")
     p.set_defaults(func=run)
 
@@ -28,10 +34,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     input_file(args.scen, "SCEN")
     input_dir(args.map_dir, "--map-dir")
-    from upathfinder.core.astar import astar_batch
     from upathfinder.errors import FormatError
     from upathfinder.io.movingai import read_map, read_scen
+    from upathfinder.planners import get_planner
 
+    planner = get_planner(args.planner)
+    planner.check_rules(args.diagonal)
     rows = read_scen(args.scen)
     if not rows:
         raise FormatError(f"{args.scen}: no scenario rows")
@@ -45,9 +53,7 @@ def run(args: argparse.Namespace) -> int:
         if grid.shape != (group[0].height, group[0].width):
             raise FormatError(f"{args.scen}:{group[0].line}: map {path} is {grid.shape[1]}x{grid.shape[0]}, "
                               f"scenario says {group[0].width}x{group[0].height}")
-        res = astar_batch(grid, np.array([r.start for r in group]), np.array([r.goal for r in group]),
-                          diagonal=args.diagonal)
-        for r, cost in zip(group, res.cost):
+        for r, cost in zip(group, _costs(planner, grid, group, args.diagonal), strict=True):
             # Tolerance: the printed length's rounding (half a unit in its last decimal).
             err = abs(cost - r.optimal_length)
             s = stats[r.bucket]
@@ -61,6 +67,19 @@ def run(args: argparse.Namespace) -> int:
         total += n
         agree += a
         print(f"{b:>6} {n:>6} {a:>6} {e:>10.2e}")
-    print(f"{'all':>6} {total:>6} {agree:>6}   ({100.0 * agree / total:.2f}% agree, diagonal={args.diagonal})")
+    print(f"{'all':>6} {total:>6} {agree:>6}   ({100.0 * agree / total:.2f}% agree, planner {args.planner}, "
+          f"diagonal={args.diagonal})")
     return 0 if agree == total else 1
+
+
+def _costs(planner, grid: np.ndarray, group: list, diagonal: str) -> np.ndarray:
+    """Costs of a scenario's rows on one map, in blocks (a planner's heuristics are one (H, W) map per task)."""
+    starts = np.array([r.start for r in group], dtype=np.int64)
+    goals = np.array([r.goal for r in group], dtype=np.int64)
+    out = np.empty(len(group))
+    for a in range(0, len(group), _BLOCK):
+        st, go = starts[a:a + _BLOCK], goals[a:a + _BLOCK]
+        h = planner.heuristics(np.broadcast_to(grid, (len(st), *grid.shape)), go, diagonal)
+        out[a:a + len(st)] = planner.search_batch(grid, st, go, h, diagonal).cost
+    return out
 

@@ -116,6 +116,60 @@ def _move_ok(blocked, H, W, r, c, nr, nc, k, diag):
     return not (s1 or s2)
 
 
+@njit(cache=True, inline="always")
+def _target(blocked, H, W, u, k, diag):
+    """The cell (flat) that move k leads to from cell u when ``_move_ok`` allows it, else -1."""
+    r = u // W
+    c = u - r * W
+    nr = r + _DR[k]
+    nc = c + _DC[k]
+    if not _move_ok(blocked, H, W, r, c, nr, nc, k, diag):
+        return -1
+    return nr * W + nc
+
+
+@njit(cache=True, inline="always")
+def _open_start(g, seen, parent, k1, k2, node, pos, s, key, stamp):
+    """OPEN = {s} with g = 0 and heap key ``key`` (the first step of every search on these buffers)."""
+    g[s] = 0.0
+    seen[s] = stamp
+    parent[s] = -1
+    _sift_up(k1, k2, node, pos, 0, key, np.int64(s), s)
+
+
+@njit(cache=True, inline="always")
+def _close(closed, order, record, u, expansions, stamp):
+    """Mark u closed; with ``record`` write it at ``order[expansions]`` while there is room. Returns the new
+    expansion count."""
+    closed[u] = stamp
+    if record and expansions < order.shape[0]:
+        order[expansions] = u
+    return expansions + 1
+
+
+@njit(cache=True, inline="always")
+def _relax(g, seen, parent, k1, k2, node, pos, n, u, v, gv, a, bits, stamp, in_open):
+    """Give v the cost gv through u and key (a, -q(gv), v): push it, or move it up when already in OPEN.
+    Returns OPEN's new size."""
+    seen[v] = stamp
+    g[v] = gv
+    parent[v] = u
+    b = ((-_q(gv)) << bits) | v
+    if in_open:
+        _sift_up(k1, k2, node, pos, pos[v], a, b, v)
+        return n
+    _sift_up(k1, k2, node, pos, n, a, b, v)
+    return n + 1
+
+
+@njit(cache=True)
+def alloc_workspace(cells):
+    """``new_workspace`` inside compiled code (the batch kernels' buffers)."""
+    return (np.empty(cells, dtype=np.float64), np.zeros(cells, dtype=np.int64), np.zeros(cells, dtype=np.int64),
+            np.empty(cells, dtype=np.int64), np.empty(cells, dtype=np.int64), np.empty(cells + 1, dtype=np.int64),
+            np.empty(cells + 1, dtype=np.int64), np.empty(cells + 1, dtype=np.int64))
+
+
 @njit(cache=True)
 def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
                  g, seen, closed, parent, pos, k1, k2, node, stamp, order, record):
@@ -134,10 +188,7 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
         h0 = _octile(s // W, s % W, gr, gc)
     else:
         h0 = harr[s]
-    g[s] = 0.0
-    seen[s] = stamp
-    parent[s] = -1
-    _sift_up(k1, k2, node, pos, 0, _q(weight * h0), np.int64(s), s)
+    _open_start(g, seen, parent, k1, k2, node, pos, s, _q(weight * h0), stamp)
     n = 1
     generated = 1
     expansions = 0
@@ -147,10 +198,7 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
         gu = g[u]
         if u == t:
             return True, gu, expansions, generated
-        closed[u] = stamp
-        if record and expansions < order.shape[0]:
-            order[expansions] = u
-        expansions += 1
+        expansions = _close(closed, order, record, u, expansions, stamp)
         r = u // W
         c = u - r * W
         for k in range(8):
@@ -176,16 +224,7 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
                 hv = harr[v]
                 if hv == np.inf:
                     continue
-            seen[v] = stamp
-            g[v] = gv
-            parent[v] = u
-            a = _q(gv + weight * hv)
-            b = ((-_q(gv)) << bits) | v
-            if in_open:
-                _sift_up(k1, k2, node, pos, pos[v], a, b, v)
-            else:
-                _sift_up(k1, k2, node, pos, n, a, b, v)
-                n += 1
+            n = _relax(g, seen, parent, k1, k2, node, pos, n, u, v, gv, _q(gv + weight * hv), bits, stamp, in_open)
             generated += 1
     return False, np.inf, expansions, generated
 
@@ -213,32 +252,16 @@ def key_bits(cells: int) -> int:
 
 
 def new_workspace(cells: int):
-    """Buffers for astar_kernel on grids of ``cells`` cells (stamps start at 0 = invalid)."""
-    return (
-        np.empty(cells, dtype=np.float64),
-        np.zeros(cells, dtype=np.int64),
-        np.zeros(cells, dtype=np.int64),
-        np.empty(cells, dtype=np.int64),
-        np.empty(cells, dtype=np.int64),
-        np.empty(cells + 1, dtype=np.int64),
-        np.empty(cells + 1, dtype=np.int64),
-        np.empty(cells + 1, dtype=np.int64),
-    )
+    """Buffers for astar_kernel on grids of ``cells`` cells (stamps start at 0 = invalid): g, seen, closed,
+    parent, pos, k1, k2, node."""
+    return alloc_workspace(cells)
 
 
 @njit(cache=True)
 def astar_batch_kernel(blocked, starts, goals, hmode, harr, weight, diag, reopen, H, W, bits,
                        out_cost, out_exp, out_gen, out_found):
     """Solve N tasks: blocked (M, H*W) with M in {1, N}; harr (K, H*W) with K in {1, N}."""
-    cells = H * W
-    g = np.empty(cells, dtype=np.float64)
-    seen = np.zeros(cells, dtype=np.int64)
-    closed = np.zeros(cells, dtype=np.int64)
-    parent = np.empty(cells, dtype=np.int64)
-    pos = np.empty(cells, dtype=np.int64)
-    k1 = np.empty(cells + 1, dtype=np.int64)
-    k2 = np.empty(cells + 1, dtype=np.int64)
-    node = np.empty(cells + 1, dtype=np.int64)
+    g, seen, closed, parent, pos, k1, k2, node = alloc_workspace(H * W)
     no_order = np.empty(0, dtype=np.int64)
     nm = blocked.shape[0]
     nh = harr.shape[0]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib
 
-__all__ = ["kernels", "focal_kernels"]
+__all__ = ["kernels", "focal_kernels", "jps_kernels", "flow_kernels"]
 
 
 class _LazyModule:
@@ -20,3 +20,5 @@ class _LazyModule:
 
 kernels = _LazyModule("upathfinder.core._kernels")
 focal_kernels = _LazyModule("upathfinder.core._focal_kernels")
+jps_kernels = _LazyModule("upathfinder.core._jps_kernels")
+flow_kernels = _LazyModule("upathfinder.core._flow_kernels")

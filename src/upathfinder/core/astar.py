@@ -14,7 +14,8 @@ from upathfinder.core.grid import Diagonal, check_cell, check_grid, diagonal_cod
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
 
-__all__ = ["astar", "astar_batch", "BatchResult", "check_batch", "check_factor", "check_heuristic", "check_weight"]
+__all__ = ["astar", "astar_batch", "BatchResult", "batch_buffers", "check_batch",
+           "check_factor", "check_heuristic", "check_weight"]
 
 _local = threading.local()
 _NO_ORDER = np.empty(0, dtype=np.int64)
@@ -236,6 +237,20 @@ def check_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray,
     return g3, starts, goals, harr.reshape(h3.shape[0], H * W)
 
 
+def batch_buffers(g3: np.ndarray, n: int) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """The flat uint8 maps (M, H*W) of a checked batch and its empty result arrays (cost, expansions,
+    generated, found) of ``n`` tasks: what every compiled batch search takes.
+
+    Example:
+        >>> blocked, (cost, exp, gen, found) = batch_buffers(np.zeros((1, 2, 3), bool), 4)
+        >>> blocked.shape, cost.shape, found.dtype.name
+        ((1, 6), (4,), 'bool')
+    """
+    blocked = np.ascontiguousarray(g3).view(np.uint8).reshape(g3.shape[0], g3.shape[1] * g3.shape[2])
+    return blocked, (np.empty(n, dtype=np.float64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
+                     np.empty(n, dtype=np.bool_))
+
+
 def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heuristics: np.ndarray | None = None,
                 weight: float = 1.0, diagonal: Diagonal | str = Diagonal.SQUEEZE,
                 reopen: bool = False) -> BatchResult:
@@ -266,11 +281,7 @@ def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heu
     hmode = 0 if harr is None else 1
     if harr is None:
         harr = np.zeros((1, 1), dtype=np.float64)
-    blocked = np.ascontiguousarray(g3).view(np.uint8).reshape(g3.shape[0], H * W)
-    cost = np.empty(n, dtype=np.float64)
-    exp = np.empty(n, dtype=np.int64)
-    gen = np.empty(n, dtype=np.int64)
-    found = np.empty(n, dtype=np.bool_)
+    blocked, (cost, exp, gen, found) = batch_buffers(g3, n)
     if n:
         bits = _key_bits(g3)
         K.astar_batch_kernel(blocked, starts, goals, hmode, harr, w, diagonal_code(diagonal), bool(reopen),

@@ -33,6 +33,7 @@ from upathfinder.core.astar import (
     _workspace,
     astar,
     astar_batch,
+    batch_buffers,
     check_batch,
     check_factor,
     check_heuristic,
@@ -186,11 +187,7 @@ def focal_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, heuris
     if harr is None:
         raise InputError("heuristics are required (the guide of the focal search)")
     n, H, W = st.shape[0], g3.shape[1], g3.shape[2]
-    blocked = np.ascontiguousarray(g3).view(np.uint8).reshape(g3.shape[0], H * W)
-    cost = np.empty(n, dtype=np.float64)
-    exp = np.empty(n, dtype=np.int64)
-    gen = np.empty(n, dtype=np.int64)
-    found = np.empty(n, dtype=np.bool_)
+    blocked, (cost, exp, gen, found) = batch_buffers(g3, n)
     if n:
         FK.focal_batch_kernel(blocked, st, go, harr, b, mode, diagonal_code(diagonal), H, W, _key_bits(g3),
                               cost, exp, gen, found)

@@ -168,7 +168,7 @@ class Evaluator:
                 pass
             elif not needs_h:
                 t0 = time.perf_counter()
-                self._pool.search(idx, None, planner.weight, out, np.arange(m), bar.update)
+                self._pool.search(idx, None, planner.weight, out, np.arange(m), bar.update, planner.search_kind)
                 search_s = time.perf_counter() - t0
             else:
                 if id(planner) not in self._warm:  # once per planner: model load, device init (untimed)
@@ -187,7 +187,8 @@ class Evaluator:
                         raise InputError(f"planner {planner.name!r}: heuristics have shape {np.shape(heur)}, "
                                          f"expected {(sel.size, h, w)}")
                     predict_s += t1 - t0
-                    self._pool.search(sel, heur, planner.weight, out, np.arange(a, a + sel.size), bar.update)
+                    self._pool.search(sel, heur, planner.weight, out, np.arange(a, a + sel.size), bar.update,
+                                      planner.search_kind)
                     search_s += time.perf_counter() - t1
                     del heur
         finally:
@@ -285,6 +286,11 @@ def run_planners(ev: Evaluator, planners: Sequence[Planner], *, batch_size: int 
         1.0
     """
     s = ev.suite
+    for p in planners:  # a planner that cannot search this suite's move rule fails before any search
+        try:
+            p.check_rules(s.diagonal)
+        except InputError as e:
+            raise InputError(f"planner {p.name!r} on suite {suite_path or s.source or '<memory>'}: {e}") from None
     names = [p.name for p in planners]
     baseline = next((p for p in planners if p.name == "astar" and _is_baseline(p)), None)
     where = suite_path or s.source or "<memory>"

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["planner_label", "crossover", "frontier_gap", "verdict", "verdict_text", "DEFAULT_BATCH_SIZES",
+__all__ = ["planner_label", "expansion_note", "notes_for", "EXPANSION_NOTES", "crossover",
+            "frontier_gap", "verdict", "verdict_text", "DEFAULT_BATCH_SIZES",
            "FRONTIER_WEIGHTS",
            "TABLE_WEIGHTS", "EXPECTED_UPATH", "ABLATION"]
 
@@ -32,6 +33,32 @@ def _wname(w: float) -> str:
     return f"wastar:{w:g}"
 
 
+#: What a planner's expansions count where they are not A*'s cell expansions: printed under every table that
+#: shows them, and such a planner is no point on an expansions axis (the WA* frontier, J(lambda)).
+EXPANSION_NOTES = {
+    "jps": "JPS (jump point search) counts jump points expanded, not cells: its expansions ratio does not compare "
+           "with A*'s or any other planner's (its costs and runtime do).",
+    "flowfield": "The flow field's expansions are the cells its backward Dijkstra settled (every cell that reaches "
+                 "the goal; one search per task here, shared by every start of a goal in `plan_many`): work, not "
+                 "guidance, so its expansions ratio is no point on the WA* frontier.",
+}
+
+
+def expansion_note(name: str) -> str | None:
+    """The note for a planner key whose expansions are not cell expansions (``jps``, ``flowfield``), else None.
+
+    Example:
+        >>> expansion_note("jps")[:31], expansion_note("astar")
+        ('JPS (jump point search) counts ', None)
+    """
+    return EXPANSION_NOTES.get(name.partition(":")[0].strip().lower())
+
+
+def notes_for(names: Sequence[str]) -> str:
+    """The expansion notes of these planners, one paragraph each ("" when none applies)."""
+    return "\n\n".join(dict.fromkeys(n for n in map(expansion_note, names) if n))
+
+
 def planner_label(name: str) -> str:
     """Display name of a planner key.
 
@@ -52,6 +79,10 @@ def planner_label(name: str) -> str:
         return "TransPath"
     if kind == "oracle" and not arg:
         return "Oracle (h*)"
+    if kind == "jps" and not arg:
+        return "JPS"
+    if kind == "flowfield" and not arg:
+        return "Flow field"
     if kind == "upath":
         if not arg or arg == "upath":
             return "UPath"

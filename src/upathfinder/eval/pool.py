@@ -18,7 +18,9 @@ from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
 
-from upathfinder.core.astar import astar_batch
+from upathfinder.core.astar import BatchResult, astar_batch
+from upathfinder.core.flowfield import descend_batch
+from upathfinder.core.jps import jps_batch
 from upathfinder.io.suite import Suite
 from upathfinder.procs import scratch_dir, stop_pool, worker_died, worker_init
 
@@ -60,8 +62,18 @@ def _rows(idx: np.ndarray) -> slice | np.ndarray:
     return idx
 
 
+def _batch_search(kind: str, maps: np.ndarray, starts: np.ndarray, goals: np.ndarray, heur: np.ndarray | None,
+                  weight: float, diagonal: str) -> BatchResult:
+    """One compiled batch call of the search ``kind`` names (a planner's ``search_kind``)."""
+    if kind == "jps":
+        return jps_batch(maps, starts, goals, diagonal=diagonal)
+    if kind == "descend":  # the flow field: heuristics are the goals' fields
+        return descend_batch(maps, heur, starts, goals, diagonal)
+    return astar_batch(maps, starts, goals, heuristics=heur, weight=weight, diagonal=diagonal)
+
+
 def _search_job(maps_path: str, cells_path: str, idx: np.ndarray, h_path: str | None, h_lo: int, h_hi: int,
-                weight: float, diagonal: str):
+                weight: float, diagonal: str, kind: str = "astar"):
     """Worker side: one ``astar_batch`` call on tasks ``idx`` (heuristic rows ``h_lo:h_hi`` of ``h_path``)."""
     live = {maps_path, cells_path, h_path}
     for stale in [p for p in _WORKER_MAPS if p not in live]:
@@ -70,13 +82,15 @@ def _search_job(maps_path: str, cells_path: str, idx: np.ndarray, h_path: str | 
     maps = _open_mapped(maps_path)[sel]
     cells = _open_mapped(cells_path)[sel]
     heur = None if h_path is None else _open_mapped(h_path)[h_lo:h_hi]
-    r = astar_batch(maps, cells[:, 0], cells[:, 1], heuristics=heur, weight=weight, diagonal=diagonal)
+    r = _batch_search(kind, maps, cells[:, 0], cells[:, 1], heur, weight, diagonal)
     return r.cost, r.expansions, r.generated, r.found
 
 
 def _warm() -> int:
     # Load the compiled kernels from numba's disk cache before any timing starts.
     astar_batch(np.zeros((1, 2, 2), bool), np.zeros((1, 2), np.int64), np.ones((1, 2), np.int64))
+    jps_batch(np.zeros((1, 2, 2), bool), np.zeros((1, 2), np.int64), np.ones((1, 2), np.int64))
+    descend_batch(np.zeros((1, 2, 2), bool), np.zeros((1, 2, 2)), np.ones((1, 2), np.int64), np.ones((1, 2), np.int64))
     return os.getpid()
 
 
@@ -161,8 +175,10 @@ class SearchPool:
         return self._hbuf[0], m
 
     def search(self, idx: np.ndarray, heuristics: np.ndarray | None, weight: float,
-               out: dict[str, np.ndarray], pos: np.ndarray, on_chunk: Callable[[int], None]) -> None:
-        """Solve tasks ``idx`` (heuristic row i for task idx[i]); write results at rows ``pos`` of ``out``."""
+               out: dict[str, np.ndarray], pos: np.ndarray, on_chunk: Callable[[int], None],
+               kind: str = "astar") -> None:
+        """Solve tasks ``idx`` (heuristic row i for task idx[i]) with the batch search ``kind``; write results at
+        rows ``pos`` of ``out``."""
         m = idx.size
         chunk = max(64, min(1024, math.ceil(m / (4 * self.workers))))
         spans = [(a, min(a + chunk, m)) for a in range(0, m, chunk)]
@@ -178,15 +194,14 @@ class SearchPool:
             for a, b in spans:
                 sel = _rows(idx[a:b])
                 h = None if heuristics is None else heuristics[a:b]
-                r = astar_batch(s.maps[sel], s.starts[sel], s.goals[sel], heuristics=h, weight=weight,
-                                diagonal=self.diagonal)
+                r = _batch_search(kind, s.maps[sel], s.starts[sel], s.goals[sel], h, weight, self.diagonal)
                 store((a, b), (r.cost, r.expansions, r.generated, r.found))
             return
         h_path = None
         if heuristics is not None:
             h_path, _ = self._heuristic_file(heuristics)
         futures = {self._pool.submit(_search_job, self.maps_path, self.cells_path, idx[a:b], h_path, a, b,
-                                     weight, self.diagonal): (a, b) for a, b in spans}
+                                     weight, self.diagonal, kind): (a, b) for a, b in spans}
         try:
             pending = set(futures)
             while pending:

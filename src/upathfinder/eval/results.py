@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from upathfinder.eval.labels import notes_for
 from upathfinder.eval.metrics import aggregate, task_ratios
 from upathfinder.eval.pool import default_workers
 from upathfinder.io.atomic import atomic_write_text
@@ -247,6 +248,10 @@ class EvalResult:
                 f"{self.suite.shape[1]}, diagonal {self.suite.diagonal}; device {self.device_label}, "
                 f"batch {self.batch_size}, {self.workers} search worker(s); ratios vs A* in % (100 = A*)")
 
+    def _note(self) -> str:
+        note = notes_for(self.names)
+        return f"\n{note}\n" if note else ""
+
     def table(self, per_topology: bool = False) -> str:
         """The paper-style table as plain text (percentages; mean ± std), optionally the per-topology one.
 
@@ -257,14 +262,15 @@ class EvalResult:
             >>> evaluate(s, ["astar"], workers=1, progress=False).table().splitlines()[3].split()[:3]
             ['astar', '1', '100.00']
         """
-        text = self._header_line() + "\n" + _text_table(self._HEAD, self._rows())
+        text = self._header_line() + "\n" + _text_table(self._HEAD, self._rows()) + self._note()
         if per_topology:
             text += "\n\nper topology\n" + _text_table(self._TOPO_HEAD, self._topo_rows())
         return text
 
     def markdown(self) -> str:
         """The overall and per-topology tables in Markdown."""
-        return (f"{self._header_line()}\n\n{_md_table(self._HEAD, self._rows())}\n\n### Per topology\n\n"
+        return (f"{self._header_line()}\n\n{_md_table(self._HEAD, self._rows())}\n{self._note()}\n"
+                f"### Per topology\n\n"
                 f"{_md_table(self._TOPO_HEAD, self._topo_rows())}\n")
 
     def write_markdown(self, path: str | os.PathLike) -> Path:

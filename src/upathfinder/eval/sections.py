@@ -17,6 +17,8 @@ from upathfinder.eval.labels import (
     _fmt_cross,
     _wname,
     crossover,
+    expansion_note,
+    notes_for,
     planner_label,
     verdict,
     verdict_text,
@@ -178,6 +180,8 @@ class _Doc:
         lines = ["## Table 1: all topologies", "", _md_table(_T1_HEAD, rows), "",
                  "Ratios in % of A* (100 = A*), mean ± std; runtime = prediction + search for the whole "
                  f"suite on {r.device_label} (search with {r.workers} worker(s))."]
+        if notes_for(self.table):
+            lines += ["", notes_for(self.table)]
         topos = r.topologies
         labels = [planner_label(n) for n in self.table]
         panels = []
@@ -207,7 +211,8 @@ class _Doc:
             curve.append((n, a))
         wa_pts = [("A*" if n == "astar" else f"w={n.split(':')[1]}", 100 * a["optimal_found"],
                    100 * a["cost_ratio_mean"], 100 * a["exp_ratio_mean"]) for n, a in curve]
-        others = [n for n in self.table if n not in wnames]
+        # jump points (JPS) and a flow field's settled cells are not guided expansions: no expansions-axis point
+        others = [n for n in self.table if n not in wnames and not expansion_note(n)]
         pts = []
         lines = ["## WA* frontier", "",
                  "WA* at w = " + ", ".join(f"{w:g}" for w in FRONTIER_WEIGHTS)
@@ -240,7 +245,7 @@ class _Doc:
 
     def _tradeoff(self) -> str:
         r = self.r
-        alls = [(n, r.summary(n)["all"]) for n in self.table]
+        alls = [(n, r.summary(n)["all"]) for n in self.table if not expansion_note(n)]
         lines_p = [(planner_label(n), a["cost_ratio_mean"], a["exp_ratio_mean"]) for n, a in alls
                    if a["cost_ratio_mean"] is not None]
         figures.tradeoff(self.out / "tradeoff.png", lines_p)
@@ -285,7 +290,11 @@ class _Doc:
         t = self.timing
         lines = ["## Runtime against batch size", ""]
         if not any(t["devices"].values()):
-            lines.append("No learned planner was evaluated; A* and WA* have no prediction step.")
+            lines.append("No learned planner was evaluated; the classical planners have no prediction step "
+                         f"(search times of {t['tasks']} kept tasks):")
+            lines += ["", "| planner | search, s | tasks/s |", "|---|---|---|"]
+            lines += [f"| {planner_label(name)} | {sec:.4f} | {t['tasks'] / max(sec, 1e-12):.1f} |"
+                      for name, sec in t["flat"].items()]
             return "\n".join(lines)
         n = t["tasks"]
         big = [b for b in t["batch_sizes"] if b > n]

@@ -107,8 +107,10 @@ def _timing(ev: Evaluator, result: EvalResult, plist: list[Planner], batch_sizes
     kept = np.flatnonzero(result.kept)
     count = min(kept.size, timing_tasks if timing_tasks else max(batch_sizes))
     idx = _spread(kept, result.suite.topology, count)
-    flat_names = ["astar", *[_wname(w) for w in TABLE_WEIGHTS]]
     by_name = {p.name: p for p in plist}
+    # planners without a heuristic phase: their runtime is their search (JPS, beside A* and WA*)
+    flat_names = ["astar", *[_wname(w) for w in TABLE_WEIGHTS],
+                  *[n for n, p in by_name.items() if p.search_kind == "jps"]]
     flat = {}
     for name in flat_names:
         p = by_name.get(name) or (AStarPlanner("astar") if name == "astar" else None)

@@ -1,0 +1,210 @@
+"""Compiled jump point search (Harabor & Grastien 2011) under the ``nocut`` rule (numba, cached on disk).
+
+Flat arrays as in :mod:`upathfinder.core._kernels` (cell i = row * W + col, ``blocked`` uint8); OPEN is the
+same indexed heap on the same exact key (q(f), -q(g), index), so ties between jump points break like A*'s.
+
+Pruning for nocut (a diagonal step needs both side cells free; no corner is ever cut):
+
+- arriving diagonally (dr, dc): successors go (dr, 0), (0, dc), (dr, dc); there are no forced neighbours,
+  because every cell a corner would hide is reached at no greater cost through a free side cell;
+- arriving straight, e.g. east (0, +1) at (r, c): the natural successor is east; for each side s in {-1, +1},
+  when (r+s, c) is free and (r+s, c-1) (beside the cell we came from) is blocked, (r+s, c) and the diagonal
+  (r+s, c+1) are forced, since no path through the previous cell reaches them as cheaply;
+- a straight jump stops at a cell with a forced neighbour (or the goal); a diagonal jump stops at a cell from
+  which one of its two straight jumps stops somewhere (or at the goal); any jump dies at an obstacle, the edge,
+  or a diagonal step whose side cell is blocked.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from upathfinder.core._kernels import SQRT2, _close, _octile, _open_start, _pop, _q, _relax, alloc_workspace
+
+
+@njit(cache=True, inline="always")
+def _free(blocked, H, W, r, c):
+    return 0 <= r < H and 0 <= c < W and not blocked[r * W + c]
+
+
+@njit(cache=True)
+def _jump_straight(blocked, H, W, r, c, dr, dc, t):
+    """Cells walked from (r, c) in the straight direction (dr, dc) up to the next jump point; 0 = none."""
+    k = 0
+    while True:
+        r += dr
+        c += dc
+        if not _free(blocked, H, W, r, c):
+            return 0
+        k += 1
+        if r * W + c == t:
+            return k
+        if dr == 0:
+            for s in (-1, 1):
+                if _free(blocked, H, W, r + s, c) and not _free(blocked, H, W, r + s, c - dc):
+                    return k
+        else:
+            for s in (-1, 1):
+                if _free(blocked, H, W, r, c + s) and not _free(blocked, H, W, r - dr, c + s):
+                    return k
+
+
+@njit(cache=True)
+def _jump_diagonal(blocked, H, W, r, c, dr, dc, t):
+    """Diagonal steps from (r, c) in direction (dr, dc) up to the next jump point; 0 = none."""
+    k = 0
+    while True:
+        if not (_free(blocked, H, W, r + dr, c + dc) and _free(blocked, H, W, r + dr, c)
+                and _free(blocked, H, W, r, c + dc)):
+            return 0
+        r += dr
+        c += dc
+        k += 1
+        if r * W + c == t:
+            return k
+        if _jump_straight(blocked, H, W, r, c, dr, 0, t) or _jump_straight(blocked, H, W, r, c, 0, dc, t):
+            return k
+
+
+@njit(cache=True, inline="always")
+def _sign(x):
+    return (x > 0) - (x < 0)
+
+
+@njit(cache=True)
+def _directions(blocked, H, W, r, c, pr, pc, out):
+    """Successor directions of (r, c) reached from (pr, pc) (pr < 0: the start, all 8); fills out, returns count."""
+    if pr < 0:
+        n = 0
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                if dr != 0 or dc != 0:
+                    out[n, 0] = dr
+                    out[n, 1] = dc
+                    n += 1
+        return n
+    dr = _sign(r - pr)
+    dc = _sign(c - pc)
+    out[0, 0] = dr
+    out[0, 1] = dc
+    if dr != 0 and dc != 0:
+        out[1, 0] = dr
+        out[1, 1] = 0
+        out[2, 0] = 0
+        out[2, 1] = dc
+        return 3
+    n = 1
+    for s in (-1, 1):
+        if dr == 0:
+            if _free(blocked, H, W, r + s, c) and not _free(blocked, H, W, r + s, c - dc):
+                out[n, 0] = s
+                out[n, 1] = 0
+                out[n + 1, 0] = s
+                out[n + 1, 1] = dc
+                n += 2
+        else:
+            if _free(blocked, H, W, r, c + s) and not _free(blocked, H, W, r - dr, c + s):
+                out[n, 0] = 0
+                out[n, 1] = s
+                out[n + 1, 0] = dr
+                out[n + 1, 1] = s
+                n += 2
+    return n
+
+
+@njit(cache=True)
+def jps_kernel(blocked, H, W, s, t, bits, g, seen, closed, parent, pos, k1, k2, node, stamp, order, record):
+    """One jump point search. Returns (found, cost, expansions, generated); parent pointers link jump points.
+
+    Same buffers, stamping and key as ``astar_kernel`` (octile heuristic, weight 1, no reopening);
+    ``expansions`` counts jump points closed, ``generated`` pushes of jump points onto OPEN.
+    """
+    gr = t // W
+    gc = t % W
+    dirs = np.empty((8, 2), dtype=np.int64)
+    _open_start(g, seen, parent, k1, k2, node, pos, s, _q(_octile(s // W, s % W, gr, gc)), stamp)
+    n = generated = 1
+    expansions = 0
+    while n > 0:
+        u = _pop(k1, k2, node, pos, n)
+        n -= 1
+        if u == t:
+            return True, g[u], expansions, generated
+        expansions = _close(closed, order, record, u, expansions, stamp)
+        gu = g[u]
+        r, c = divmod(u, W)
+        p = parent[u]
+        pr = -1 if p < 0 else p // W
+        pc = -1 if p < 0 else p % W
+        nd = _directions(blocked, H, W, r, c, pr, pc, dirs)
+        for j in range(nd):
+            dr = dirs[j, 0]
+            dc = dirs[j, 1]
+            if dr != 0 and dc != 0:
+                k = _jump_diagonal(blocked, H, W, r, c, dr, dc, t)
+                step = SQRT2 * k
+            else:
+                k = _jump_straight(blocked, H, W, r, c, dr, dc, t)
+                step = 1.0 * k
+            if k == 0:
+                continue
+            nr = r + k * dr
+            nc = c + k * dc
+            v = nr * W + nc
+            gv = gu + step
+            in_open = False
+            if seen[v] == stamp:
+                if gv >= g[v] or closed[v] == stamp:
+                    continue
+                in_open = True
+            n = _relax(g, seen, parent, k1, k2, node, pos, n, u, v, gv, _q(gv + _octile(nr, nc, gr, gc)), bits,
+                       stamp, in_open)
+            generated += 1
+    return False, np.inf, expansions, generated
+
+
+@njit(cache=True)
+def expand_path(points, W):
+    """Every cell (row, col) of the straight or diagonal segments between consecutive jump points (flat)."""
+    total = 1
+    for j in range(1, points.shape[0]):
+        a = points[j - 1]
+        b = points[j]
+        total += max(abs(b // W - a // W), abs(b % W - a % W))
+    out = np.empty((total, 2), dtype=np.int64)
+    out[0, 0] = points[0] // W
+    out[0, 1] = points[0] % W
+    i = 1
+    for j in range(1, points.shape[0]):
+        r = points[j - 1] // W
+        c = points[j - 1] % W
+        br = points[j] // W
+        bc = points[j] % W
+        dr = _sign(br - r)
+        dc = _sign(bc - c)
+        while r != br or c != bc:
+            r += dr
+            c += dc
+            out[i, 0] = r
+            out[i, 1] = c
+            i += 1
+    return out
+
+
+@njit(cache=True)
+def jps_batch_kernel(blocked, starts, goals, H, W, bits, out_cost, out_exp, out_gen, out_found):
+    """Solve N tasks: blocked (M, H*W) with M in {1, N}."""
+    g, seen, closed, parent, pos, k1, k2, node = alloc_workspace(H * W)
+    no_order = np.empty(0, dtype=np.int64)
+    nm = blocked.shape[0]
+    for j in range(starts.shape[0]):
+        b = blocked[j if nm > 1 else 0]
+        s = starts[j, 0] * W + starts[j, 1]
+        t = goals[j, 0] * W + goals[j, 1]
+        found, cost, ex, gen = jps_kernel(b, H, W, s, t, bits, g, seen, closed, parent, pos, k1, k2, node, j + 1,
+                                          no_order, False)
+        out_cost[j] = cost
+        out_exp[j] = ex
+        out_gen[j] = gen
+        out_found[j] = found
