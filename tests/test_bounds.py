@@ -308,7 +308,7 @@ def test_plan_cli_with_a_bound_on_any_map(maze_map, capsys, name):
     path, grid = maze_map
     assert main(["plan", str(path), "--start", "0,0", "--goal", "23,39", "--planner", name, "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    opt = scipy_dijkstra(grid, (23, 39))[0, 0]
+    opt = scipy_dijkstra(grid, (23, 39), "nocut")[0, 0]  # plan on a .map: Moving AI's rule by default
     assert out["found"] == math.isfinite(opt)
     if out["found"]:
         assert out["cost"] <= 1.05 * opt * (1 + 1e-9)
@@ -323,7 +323,7 @@ def test_plan_cli_starts_file(maze_map, tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert [o["start"] for o in out] == [[0, 0], [5, 5], [23, 39]]
     for o in out:
-        ref = upathfinder.astar(grid, tuple(o["start"]), (23, 39), weight=2.0)
+        ref = upathfinder.astar(grid, tuple(o["start"]), (23, 39), weight=2.0, diagonal="nocut")
         assert (o["found"], o["expansions"]) == (ref.found, ref.expansions)
     assert main(["plan", str(path), "--starts", str(f), "--goal", "23,39"]) == 0
     text = capsys.readouterr().out.splitlines()

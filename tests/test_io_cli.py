@@ -73,9 +73,10 @@ def test_plan_json_matches_api(small_map, capsys):
     path, grid = small_map
     assert main(["plan", str(path), "--start", "0,0", "--goal", "5,5", "--json", "--planner", "wastar:2"]) == 0
     out = json.loads(capsys.readouterr().out)
-    ref = upathfinder.astar(grid, (0, 0), (5, 5), weight=2.0)
-    assert set(out) == {"planner", "found", "cost", "expansions", "expansions_of", "generated", "predict_s",
-                        "search_s", "path"}
+    ref = upathfinder.astar(grid, (0, 0), (5, 5), weight=2.0, diagonal="nocut")  # a .map: Moving AI's rule
+    assert set(out) == {"planner", "found", "cost", "expansions", "expansions_of", "diagonal", "generated",
+                        "predict_s", "search_s", "path"}
+    assert out["diagonal"] == "nocut" and out["expansions_of"] == "cells"
     assert out["planner"] == "wastar:2" and out["predict_s"] >= 0 and out["search_s"] > 0
     assert out["cost"] == ref.cost and out["expansions"] == ref.expansions and out["generated"] == ref.generated
     assert [tuple(c) for c in out["path"]] == ref.path
@@ -137,7 +138,35 @@ def test_plan_learned_planner_on_odd_sized_map(tmp_path, capsys):
     assert main(["plan", str(tmp_path / "odd.map"), "--start", "0,0", "--goal", "29,44", "--planner",
                  "transpath", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    ref = upathfinder.astar(grid, (0, 0), (29, 44))
+    ref = upathfinder.astar(grid, (0, 0), (29, 44), diagonal="nocut")  # plan on a .map: Moving AI's rule
     assert out["found"] == ref.found
     if ref.found:
         assert out["cost"] >= ref.cost - 1e-9 and [tuple(c) for c in out["path"]][-1] == (29, 44)
+
+
+def test_plan_on_a_map_file_uses_moving_ai_rule_unless_told(tmp_path, capsys):
+    # a one-cell-thick anti-diagonal wall: only squeeze slips between its diagonal neighbours
+    grid = np.zeros((10, 10), dtype=bool)
+    grid[np.arange(10), 9 - np.arange(10)] = True
+    upathfinder.write_map(tmp_path / "wall.map", grid)
+    task = [str(tmp_path / "wall.map"), "--start", "0,0", "--goal", "9,9"]  # the 10x10 case
+    assert main(["plan", *task]) == 0
+    out = capsys.readouterr().out
+    assert "astar: no path" in out and "diagonal nocut" in out
+    assert main(["plan", *task, "--diagonal", "squeeze"]) == 0
+    out = capsys.readouterr().out
+    assert "found, cost 12.727922" in out and "diagonal squeeze" in out
+    assert main(["plan", *task, "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert (j["found"], j["diagonal"]) == (False, "nocut")
+    starts = tmp_path / "s.txt"
+    starts.write_text("0,0\n1,1\n")
+    assert main(["plan", str(tmp_path / "wall.map"), "--starts", str(starts), "--goal", "9,9"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1].endswith("0 found; diagonal nocut")
+    from upathfinder.view.api import ViewData, handle_map, handle_plan
+
+    data = ViewData(maps=[("wall.map", grid)])
+    m = handle_map(data, {"source": "file", "index": 0})
+    assert m["diagonal"] == "nocut"  # the viewer selects the format's rule for a .map
+    r = handle_plan(data, {"map": m["map"], "start": [0, 0], "goal": [9, 9], "diagonal": m["diagonal"]})
+    assert (r["found"], r["diagonal"]) == (False, "nocut")

@@ -13,7 +13,9 @@ Example:
 
 from upathfinder.core.astar import BatchResult, astar, astar_batch
 from upathfinder.core.dijkstra import correction_factor, dijkstra, dijkstra_batch, learned_heuristic
+from upathfinder.core.flowfield import descend, flow_field
 from upathfinder.core.grid import Diagonal, octile
+from upathfinder.core.jps import jps, jps_batch
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import FormatError, InputError, UPathError, WeightsError
 from upathfinder.examples import example_map, example_scen
@@ -44,11 +46,15 @@ __all__ = [
     "astar",
     "astar_batch",
     "correction_factor",
+    "descend",
     "dijkstra",
     "dijkstra_batch",
     "example_map",
     "example_scen",
+    "flow_field",
     "get_planner",
+    "jps",
+    "jps_batch",
     "learned_heuristic",
     "octile",
     "read_map",

@@ -70,7 +70,9 @@ class Planner:
     def solve_batch(self, grids: np.ndarray, starts: np.ndarray, goals: np.ndarray,
                     diagonal: Diagonal | str = Diagonal.SQUEEZE, heuristics: np.ndarray | None = None,
                     batch_size: int = 32) -> BatchResult:
-        """Solve N tasks; ``heuristics`` may be passed when already computed (so timing can split them)."""
+        """Solve N tasks; ``heuristics`` may be passed when already computed (so timing can split them).
+        ``diagonal``: the move rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+        docs/ARCHITECTURE.md, "Diagonal rule")."""
         if heuristics is None:
             heuristics = self.heuristics(grids, goals, diagonal, batch_size)
         return self.search_batch(grids, starts, goals, heuristics, diagonal)
@@ -89,7 +91,8 @@ class Planner:
 
     def prepare(self, grid: np.ndarray, goal: Sequence[int],
                 diagonal: Diagonal | str = Diagonal.SQUEEZE) -> PreparedGoal:
-        """Compute the heuristic of one (map, goal) once, for any number of starts.
+        """Compute the heuristic of one (map, goal) once, for any number of starts; ``diagonal``: the move rule
+        (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
 
         Example:
             >>> g = np.zeros((8, 8), bool)
@@ -105,14 +108,17 @@ class Planner:
 
     def plan(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
              diagonal: Diagonal | str = Diagonal.SQUEEZE, record_order: bool = False) -> SearchResult:
-        """Solve one task and return the full result (path, closed set; the expansion order on request)."""
+        """Solve one task and return the full result (path, closed set; the expansion order on request);
+        ``diagonal``: the move rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+        docs/ARCHITECTURE.md, "Diagonal rule")."""
         grid = check_grid(grid)
         check_cell(grid, start, "start")  # before the heuristic: a bad start must not cost a network call
         return self.prepare(grid, goal, diagonal).plan(start, record_order=record_order)
 
     def plan_timed(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
                    diagonal: Diagonal | str = Diagonal.SQUEEZE) -> tuple[SearchResult, float, float]:
-        """``plan`` plus its two phases' wall times: ``(result, predict_s, search_s)``.
+        """``plan`` plus its two phases' wall times: ``(result, predict_s, search_s)``; ``diagonal`` as for
+        ``plan`` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
 
         ``predict_s`` is the heuristic phase (the network for learned planners, h* for ``oracle``, ~0 for
         octile); loading a model is not in it (``warm_up`` runs before the clock starts).
@@ -141,7 +147,9 @@ class Planner:
 
     def plan_many(self, grid: np.ndarray, goal: Sequence[int], starts: Sequence[Sequence[int]],
                   diagonal: Diagonal | str = Diagonal.SQUEEZE) -> list[SearchResult]:
-        """Solve many starts to one goal with one heuristic computation (one network call).
+        """Solve many starts to one goal with one heuristic computation (one network call); ``diagonal``: the
+        move rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal
+        rule").
 
         Example:
             >>> g = np.zeros((8, 8), bool)

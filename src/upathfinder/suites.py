@@ -54,7 +54,8 @@ def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_top
         size: map side (64 or 128 for UPF; any size the generators accept).
         per_topology: tasks per topology.
         seed: build seed (non-negative).
-        diagonal: the diagonal rule of h* and of the stored optimal costs.
+        diagonal: the diagonal rule of h* and of the stored optimal costs (default ``squeeze``, the API's rule; Moving
+            AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
         workers: worker processes (1 = in this process). The result does not depend on it.
         max_tries: map draws per task before failing with an error that names the generator.
         show_progress: draw a progress bar on stderr.

@@ -65,6 +65,9 @@ def sample_task(grid: np.ndarray, rng: np.random.Generator, *,
                 diagonal: Diagonal | str = Diagonal.SQUEEZE) -> Task | None:
     """Draw goal and start on one map by the UPF rule; ``None`` when the map/goal pair is rejected.
 
+    ``diagonal``: the rule of h* and the task's cost (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+    docs/ARCHITECTURE.md, "Diagonal rule").
+
     Example:
         >>> g = np.zeros((64, 64), dtype=bool); g[8:56, 30:34] = True
         >>> t = sample_task(g, np.random.default_rng(0))
@@ -117,7 +120,9 @@ def task_rng(seed: int, topology: str, index: int) -> np.random.Generator:
 
 def make_task(generator_name: str, size: int, seed: int, index: int, *,
               diagonal: Diagonal | str = Diagonal.SQUEEZE, max_tries: int = DEFAULT_MAX_TRIES) -> Task:
-    """Task ``index`` of a generator: draw maps from ``task_rng(seed, name, index)`` until one is accepted.
+    """Task ``index`` of a generator: draw maps from ``task_rng(seed, name, index)`` until one is accepted;
+    ``diagonal`` as for :func:`sample_task` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+    docs/ARCHITECTURE.md, "Diagonal rule").
 
     Raises:
         InputError: unknown generator, or no accepted task within ``max_tries`` maps.
@@ -144,7 +149,9 @@ def make_task(generator_name: str, size: int, seed: int, index: int, *,
 def sample_tasks(generator_name: str, size: int, n: int, seed: int,
                  diagonal: Diagonal | str = Diagonal.SQUEEZE, max_tries: int = DEFAULT_MAX_TRIES,
                  start_index: int = 0) -> list[Task]:
-    """Tasks ``start_index .. start_index + n - 1`` of a generator (each a function of seed, name, index).
+    """Tasks ``start_index .. start_index + n - 1`` of a generator (each a function of seed, name, index);
+    ``diagonal`` as for :func:`sample_task` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+    docs/ARCHITECTURE.md, "Diagonal rule").
 
     Example:
         >>> [t.goal for t in sample_tasks("tmp", 64, 2, 0)] == [t.goal for t in sample_tasks("tmp", 64, 2, 0)]

@@ -40,8 +40,9 @@ def _cell_points(ax, shape: tuple[int, int]) -> float:
     return min(pos.width * fig.get_figwidth() / shape[1], pos.height * fig.get_figheight() / shape[0]) * 72.0
 
 
-def legend_handles(result: SearchResult | None = None) -> list:
-    """Legend entries for a search picture: obstacle, expanded (with the count when given), path, start, goal."""
+def legend_handles(result: SearchResult | None = None, diagonal: str | None = None) -> list:
+    """Legend entries for a search picture: obstacle, expanded (with the count when given), path, start, goal,
+    and the diagonal rule when given."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -49,11 +50,12 @@ def legend_handles(result: SearchResult | None = None) -> list:
     return [Patch(facecolor=OBSTACLE, label="obstacle"), Patch(facecolor=EXPANDED, label=exp),
             Line2D([], [], color=PATH, lw=2.5, label="path"),
             Line2D([], [], ls="", marker="o", ms=7, mfc=START, mec="white", label="start"),
-            Line2D([], [], ls="", marker="*", ms=10, mfc=GOAL, mec="white", label="goal")]
+            Line2D([], [], ls="", marker="*", ms=10, mfc=GOAL, mec="white", label="goal"),
+            *([Line2D([], [], ls="", label=f"diagonal: {diagonal}")] if diagonal else [])]
 
 
 def draw_search(ax, grid: np.ndarray, result: SearchResult | None, start: Sequence[int], goal: Sequence[int],
-                title: str | None = None, legend: bool = False) -> None:
+                title: str | None = None, legend: bool = False, diagonal: str | None = None) -> None:
     """Draw one search on a matplotlib axis, sized to stay readable on any map.
 
     The path is a line and start/goal are markers whose size follows the cell size on the page, with a floor
@@ -67,6 +69,7 @@ def draw_search(ax, grid: np.ndarray, result: SearchResult | None, start: Sequen
         goal: (row, col).
         title: axis title.
         legend: put a legend (obstacle, expanded, path, start, goal) under the picture.
+        diagonal: the search's diagonal rule, named in the legend when given.
 
     Example:
         >>> import matplotlib; matplotlib.use("Agg")
@@ -96,7 +99,8 @@ def draw_search(ax, grid: np.ndarray, result: SearchResult | None, start: Sequen
     if title:
         ax.set_title(title, fontsize=9)
     if legend:
-        ax.legend(handles=legend_handles(result), loc="upper center", bbox_to_anchor=(0.5, -0.01), ncol=5,
+        handles = legend_handles(result, diagonal)
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.01), ncol=len(handles),
                   fontsize=8, frameon=False, handlelength=1.4, columnspacing=1.0)
 
 
@@ -119,8 +123,9 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> None:
 
 
 def save_search_png(path: str | os.PathLike, grid: np.ndarray, result: SearchResult, start: Sequence[int],
-                    goal: Sequence[int], title: str | None = None) -> None:
-    """Write a PNG of one search (expanded cells magenta, path green, start blue, goal red) with a legend.
+                    goal: Sequence[int], title: str | None = None, diagonal: str | None = None) -> None:
+    """Write a PNG of one search (expanded cells magenta, path green, start blue, goal red) with a legend that
+    names the diagonal rule when given.
 
     Example:
         >>> import tempfile, os
@@ -137,5 +142,5 @@ def save_search_png(path: str | os.PathLike, grid: np.ndarray, result: SearchRes
 
     side = 7.0 if max(grid.shape) > 128 else 4.5
     fig, ax = plt.subplots(figsize=(side, side * grid.shape[0] / grid.shape[1] + 0.6))
-    draw_search(ax, grid, result, start, goal, title, legend=True)
+    draw_search(ax, grid, result, start, goal, title, legend=True, diagonal=diagonal)
     save_figure(fig, path)

@@ -37,10 +37,12 @@ def cell(text: str) -> tuple[int, int]:
     return int(parts[0]), int(parts[1])
 
 
-def add_diagonal(p: argparse.ArgumentParser, default: str = "squeeze") -> None:
-    """Add the ``--diagonal`` option (the move rule) to a parser."""
+def add_diagonal(p: argparse.ArgumentParser, default: str | None = "squeeze") -> None:
+    """Add the ``--diagonal`` option (the move rule) to a parser; ``default=None`` leaves it None when not given,
+    for commands that take the rule from their input (a ``.map`` file: Moving AI's ``nocut``)."""
+    said = "the Moving AI format's own rule, nocut" if default is None else default
     p.add_argument("--diagonal", choices=[d.value for d in Diagonal], default=default,
-                   help=f"diagonal move rule (default {default}): squeeze = target free; cut = one side free; "
+                   help=f"diagonal move rule (default {said}): squeeze = target free; cut = one side free; "
                         "nocut = both sides free (Moving AI)")
 
 

@@ -23,7 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "expansions_of (cells, or jump points for jps), generated, predict_s, "
                                    "search_s, path ([[row, col], ...]). Loading "
                                    "weights is not timed. With --starts, every start of the file is solved "
-                                   "to the goal with one heuristic computation (--json: a list).")
+                                   "to the goal with one heuristic computation (--json: a list). The diagonal "
+                                   "rule is Moving AI's (nocut, the format's own) unless --diagonal says "
+                                   "otherwise; every output names it (--json: key diagonal).")
     p.add_argument("map", help="Moving AI .map file")
     starts = p.add_mutually_exclusive_group(required=True)
     starts.add_argument("--start", type=cell, help="start cell ROW,COL")
@@ -32,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--goal", type=cell, required=True, help="goal cell ROW,COL")
     p.add_argument("--planner", default="astar",
                    help=f"{PLANNER_HELP} (default astar); W, B >= 1, WEIGHTS = a shipped name or a .safetensors path")
-    add_diagonal(p)
+    add_diagonal(p, default=None)
     p.add_argument("--json", action="store_true", help="print JSON to stdout (a list with --starts)")
     p.add_argument("--png", help="write a picture (with --start): expanded cells (magenta), path (green)")
     p.add_argument("--device", default="cpu", help="device for learned planners (cpu | cuda)")
@@ -80,38 +82,42 @@ def run(args: argparse.Namespace) -> int:
     if args.starts is not None:
         input_file(args.starts, "--starts")
     from upathfinder.errors import InputError
-    from upathfinder.io.movingai import read_map
+    from upathfinder.io.movingai import MAP_RULE, read_map
     from upathfinder.planners import get_planner
 
+    rule = args.diagonal or MAP_RULE.value
     grid = read_map(args.map)
     planner = get_planner(args.planner, device=args.device, backend=args.backend)
+    planner.check_rules(rule)
     if args.starts is not None:
         if args.png:
             raise InputError("--png draws one search: use it with --start, not --starts")
         starts = read_starts(args.starts)
-        results = planner.plan_many(grid, args.goal, starts, diagonal=args.diagonal)
+        results = planner.plan_many(grid, args.goal, starts, diagonal=rule)
         if args.json:
-            json.dump([{"start": list(s), **r.to_json(), "expansions_of": planner.expands}
+            json.dump([{"start": list(s), **r.to_json(), "expansions_of": planner.expands, "diagonal": rule}
                        for s, r in zip(starts, results, strict=True)], sys.stdout)
             sys.stdout.write("\n")
             return 0
         for s, r in zip(starts, results, strict=True):
             print(f"{s[0]},{s[1]}: " + _line(r, planner.expands))
         print(f"{args.planner}: {len(starts)} starts to {args.goal[0]},{args.goal[1]}, one heuristic computation, "
-              f"{sum(r.found for r in results)} found")
+              f"{sum(r.found for r in results)} found; diagonal {rule}")
         return 0
-    result, predict_s, search_s = planner.plan_timed(grid, args.start, args.goal, diagonal=args.diagonal)
+    result, predict_s, search_s = planner.plan_timed(grid, args.start, args.goal, diagonal=rule)
     if args.png:
         from upathfinder.viz import save_search_png
 
         save_search_png(args.png, grid, result, args.start, args.goal,
-                        title=f"{args.planner}: cost {result.cost:.3f}, {_count(result, planner.expands)}")
+                        title=f"{args.planner}: cost {result.cost:.3f}, {_count(result, planner.expands)}",
+                        diagonal=rule)
     if args.json:
-        json.dump({**result.to_json(args.planner, predict_s, search_s), "expansions_of": planner.expands},
-                  sys.stdout)
+        json.dump({**result.to_json(args.planner, predict_s, search_s), "expansions_of": planner.expands,
+                   "diagonal": rule}, sys.stdout)
         sys.stdout.write("\n")
         return 0
-    print(f"{args.planner}: {_line(result, planner.expands)}; predict {predict_s:.3f} s, search {search_s:.3f} s")
+    print(f"{args.planner}: {_line(result, planner.expands)}; diagonal {rule}; predict {predict_s:.3f} s, "
+          f"search {search_s:.3f} s")
     return 0
 
 

@@ -119,7 +119,8 @@ def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuris
         goal: (row, col) of a free cell.
         heuristic: None for octile, or float (H, W) per-cell values (``inf`` prunes a cell).
         weight: WA* weight w >= 1 (1 = A*; see ``check_weight``).
-        diagonal: ``squeeze`` | ``cut`` | ``nocut``.
+        diagonal: ``squeeze`` | ``cut`` | ``nocut`` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+            docs/ARCHITECTURE.md, "Diagonal rule").
         reopen: reopen closed nodes whose g improves (for inconsistent heuristics).
         record_order: also return the expanded cells in expansion order (``SearchResult.order``).
 
@@ -262,7 +263,8 @@ def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heu
         goals: int (N, 2) (row, col).
         heuristics: None (octile) or float (N, H, W) / (H, W) per-cell values.
         weight: WA* weight.
-        diagonal: diagonal rule.
+        diagonal: diagonal rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md,
+            "Diagonal rule").
         reopen: reopen closed nodes.
 
     Returns:

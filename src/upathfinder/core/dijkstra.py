@@ -24,7 +24,8 @@ def dijkstra(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str = D
     Args:
         grid: bool (H, W), True = obstacle.
         goal: (row, col) of a free cell.
-        diagonal: the diagonal rule (use the one the search uses).
+        diagonal: the diagonal rule (use the one the search uses) (default ``squeeze``, the API's rule; Moving AI's is
+            ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
 
     Returns:
         float64 (H, W): h*, ``inf`` at obstacles and at cells that cannot reach the goal.
@@ -44,7 +45,11 @@ def dijkstra(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str = D
 
 
 def dijkstra_batch(grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | str = Diagonal.SQUEEZE) -> np.ndarray:
-    """``dijkstra`` for N tasks in one compiled call: grids (N, H, W) or (H, W), goals (N, 2) -> (N, H, W)."""
+    """``dijkstra`` for N tasks in one compiled call: grids (N, H, W) or (H, W), goals (N, 2) -> (N, H, W).
+
+    ``diagonal``: the rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md,
+    "Diagonal rule").
+    """
     if not isinstance(grids, np.ndarray) or grids.dtype != np.bool_ or grids.ndim not in (2, 3):
         raise InputError("grids must be a bool array (N, H, W) or (H, W)")
     g3 = grids[None] if grids.ndim == 2 else grids
@@ -92,7 +97,8 @@ def correction_factor(grid: np.ndarray, goal: Sequence[int],
     Args:
         grid: bool (H, W), True = obstacle.
         goal: (row, col) of a free cell.
-        diagonal: the diagonal rule of h*.
+        diagonal: the diagonal rule of h* (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+            docs/ARCHITECTURE.md, "Diagonal rule").
 
     Returns:
         (cf, mask): cf float64 (H, W) in [0, 1]; mask bool (H, W) = free & not goal (the loss mask).

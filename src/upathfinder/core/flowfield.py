@@ -31,7 +31,8 @@ def flow_field(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str =
     Args:
         grid: bool (H, W), True = obstacle.
         goal: (row, col) of a free cell.
-        diagonal: the diagonal rule (API default ``squeeze``; Moving AI's is ``nocut``).
+        diagonal: the diagonal rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+            docs/ARCHITECTURE.md, "Diagonal rule").
 
     Example:
         >>> flow_field(np.zeros((1, 3), bool), (0, 2)).tolist()
@@ -56,7 +57,8 @@ def descend(grid: np.ndarray, field: np.ndarray, start: Sequence[int], goal: Seq
         field: float (H, W), the flow field of ``goal``.
         start: (row, col) of a free cell.
         goal: (row, col) the field was computed for.
-        diagonal: the rule the field was computed under (API default ``squeeze``).
+        diagonal: the rule the field was computed under (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+            docs/ARCHITECTURE.md, "Diagonal rule").
 
     Returns:
         SearchResult: an optimal path and its cost; ``found=False`` where the field is inf at the start;
@@ -87,7 +89,9 @@ def descend(grid: np.ndarray, field: np.ndarray, start: Sequence[int], goal: Seq
 
 def descend_batch(grids: np.ndarray, fields: np.ndarray, starts: np.ndarray, goals: np.ndarray,
                   diagonal: Diagonal | str = Diagonal.SQUEEZE) -> BatchResult:
-    """:func:`descend` for N tasks in one compiled call: fields (N, H, W), one per task (its goal's field).
+    """:func:`descend` for N tasks in one compiled call: fields (N, H, W), one per task (its goal's field);
+    ``diagonal`` as for :func:`descend` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+    docs/ARCHITECTURE.md, "Diagonal rule").
 
     Example:
         >>> g = np.zeros((4, 4), bool)

@@ -93,7 +93,8 @@ def bounded_astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], h
         start, goal: (row, col) free cells.
         heuristic: float (H, W) guiding values (``inf`` allowed: h_B caps it at bound * h_oct).
         bound: B >= 1.
-        diagonal: the diagonal rule.
+        diagonal: the diagonal rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+            docs/ARCHITECTURE.md, "Diagonal rule").
         record_order: also return the expansion order (``SearchResult.order``), as :func:`astar` does.
 
     Example:
@@ -141,7 +142,8 @@ def focal_search(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], he
         heuristic: float (H, W) guiding values (never prune: ``inf`` only orders a cell last in FOCAL).
         bound: B >= 1.
         key: ``h`` (order FOCAL by the guide) or ``gh`` (by g + the guide).
-        diagonal: the diagonal rule.
+        diagonal: the diagonal rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+            docs/ARCHITECTURE.md, "Diagonal rule").
 
     Example:
         >>> g = np.zeros((3, 5), bool); g[:2, 2] = True

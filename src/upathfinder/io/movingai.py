@@ -11,14 +11,17 @@ from pathlib import Path
 
 import numpy as np
 
-from upathfinder.core.grid import check_grid
+from upathfinder.core.grid import Diagonal, check_grid
 from upathfinder.errors import FormatError
 from upathfinder.io.atomic import atomic_write_bytes
 
-__all__ = ["read_map", "write_map", "format_map", "read_scen", "Scenario", "PASSABLE", "BLOCKED"]
+__all__ = ["read_map", "write_map", "format_map", "read_scen", "Scenario", "PASSABLE", "BLOCKED", "MAP_RULE"]
 
 PASSABLE = frozenset(".GS")
 BLOCKED = frozenset("@OTW")
+#: The format's own diagonal rule (a diagonal step needs both side cells free): its scenarios' optimal lengths
+#: are computed under it, and the command line plans and views a ``.map`` under it unless told otherwise.
+MAP_RULE = Diagonal.NOCUT
 
 
 def _lines(path: Path) -> list[str]:

@@ -20,6 +20,7 @@ import numpy as np
 
 from upathfinder.core.grid import Diagonal, check_cell
 from upathfinder.errors import InputError
+from upathfinder.io.movingai import MAP_RULE
 
 __all__ = ["MAX_SIDE", "ViewData", "planner_names", "shipped_weights", "parse_grid", "grid_rows",
            "handle_info", "handle_map", "handle_plan", "handle_predict", "handle_truth", "handle_export",
@@ -187,11 +188,12 @@ def _index(req: dict, n: int, what: str) -> int:
 
 def handle_map(data: ViewData, req: dict) -> dict:
     """``POST /api/map``: ``{"source": "file"|"suite", "index": i}`` or ``{"source": "generator", "name": ...,
-    "size": n, "seed": s}``; answers ``{"name", "map": rows}`` plus ``start``/``goal``/``diagonal`` for a task."""
+    "size": n, "seed": s}``; answers ``{"name", "map": rows}`` plus ``diagonal`` for a ``.map`` file (Moving AI's
+    ``nocut``) and ``start``/``goal``/``diagonal`` for a suite task (the suite's rule)."""
     source = _field(req, "source", str)
     if source == "file":
         name, grid = data.maps[_index(req, len(data.maps), "map files")]
-        return {"name": name, "map": grid_rows(grid)}
+        return {"name": name, "map": grid_rows(grid), "diagonal": MAP_RULE.value}  # a .map: Moving AI's rule
     if source == "suite":
         if data.suite is None:
             raise InputError("no suite was given on the command line (--suite)")
@@ -222,7 +224,8 @@ def _task(req: dict) -> tuple[np.ndarray, tuple[int, int], tuple[int, int], str]
 
 def handle_plan(data: ViewData, req: dict) -> dict:
     """``POST /api/plan``: one search; ``SearchResult.to_json()`` (as ``upathfinder plan --json`` prints it) plus
-    ``expanded`` (cells in expansion order), ``time_s`` (prediction and search) and ``planner``."""
+    ``expanded`` (cells in expansion order), ``time_s`` (prediction and search), ``planner``, ``diagonal`` (the
+    rule searched) and ``expansions_of`` (what the expansions count)."""
     grid, start, goal, diagonal = _task(req)
     name = req.get("planner", "astar")
     planner, lock = data.planner(name)
@@ -236,7 +239,8 @@ def handle_plan(data: ViewData, req: dict) -> dict:
     out = result.to_json(name, t1 - t0, t2 - t1)
     # A search that cannot record the order (focal) still shows its expanded cells, unordered.
     order = result.order if result.order is not None else np.argwhere(result.closed)
-    out.update(expanded=order.tolist(), time_s=t2 - t0, ordered=result.order is not None)
+    out.update(expanded=order.tolist(), time_s=t2 - t0, ordered=result.order is not None, diagonal=diagonal,
+               expansions_of=planner.expands)
     return out
 
 

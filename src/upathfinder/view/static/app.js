@@ -161,7 +161,9 @@ function newPanel(res) {
   el.querySelector(".name").textContent = res.planner;
   el.querySelector(".found").textContent = res.found ? "yes" : "no path";
   el.querySelector(".cost").textContent = res.found ? res.cost.toFixed(6) : "—";
-  el.querySelector(".expansions").textContent = String(res.expansions);
+  el.querySelector(".expansions").textContent =
+    String(res.expansions) + (res.expansions_of && res.expansions_of !== "cells" ? ` (${res.expansions_of})` : "");
+  el.querySelector(".diagonal").textContent = res.diagonal;
   el.querySelector(".time").textContent = (res.time_s * 1000).toFixed(1) + " ms";
   el.title = res.ordered ? "" : "this planner does not report its expansion order";
   return el;
