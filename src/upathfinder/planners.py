@@ -22,7 +22,7 @@ from upathfinder.core.astar import BatchResult, astar, astar_batch, check_heuris
 from upathfinder.core.dijkstra import CF_FLOOR, dijkstra_batch
 from upathfinder.core.flowfield import descend, descend_batch
 from upathfinder.core.focal import bounded_astar, bounded_batch, check_bound, focal_batch, focal_search
-from upathfinder.core.grid import Diagonal, check_cell, check_grid, octile_batch
+from upathfinder.core.grid import Diagonal, check_cell, check_connectivity, check_grid, octile_batch
 from upathfinder.core.jps import check_jps, jps, jps_batch
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
@@ -58,9 +58,23 @@ class Planner:
     search_kind: ClassVar[str] = "astar"
     #: What ``SearchResult.expansions`` counts for this planner (``cells``; JPS: ``jump points``).
     expands: ClassVar[str] = "cells"
+    #: Grid connectivities the planner searches (4: ``astar`` / ``wastar:W`` only, through the core ``astar``).
+    connectivities: ClassVar[tuple[int, ...]] = (8,)
 
-    def check_rules(self, diagonal: Diagonal | str) -> None:
-        """Refuse a move rule this planner cannot search (one line), before any work; every rule passes here."""
+    def check_rules(self, diagonal: Diagonal | str, connectivity: int = 8) -> None:
+        """Refuse a move rule this planner cannot search (one line), before any work.
+
+        Example:
+            >>> get_planner("upath").check_rules("squeeze", 4)  # doctest: +ELLIPSIS
+            Traceback (most recent call last):
+            ...
+            upathfinder.errors.InputError: planner 'upath' searches 8-connected grids only (its network ...
+        """
+        Diagonal.parse(diagonal)
+        if check_connectivity(connectivity) not in self.connectivities:
+            why = " (its network models 8-connected costs)" if self.learned else ""
+            raise InputError(f"planner {self.name!r} searches 8-connected grids only{why}; connectivity 4 is for "
+                             "astar and wastar:W")
 
     def heuristics(self, grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | str,
                    batch_size: int = 32) -> np.ndarray | None:
@@ -181,7 +195,9 @@ class PreparedGoal:
 
 @dataclass
 class AStarPlanner(Planner):
-    """A* (weight 1) or Weighted A* with the octile heuristic."""
+    """A* (weight 1) or Weighted A* with the octile heuristic (Manhattan on a 4-connected grid)."""
+
+    connectivities: ClassVar[tuple[int, ...]] = (4, 8)
 
 
 @dataclass
@@ -199,8 +215,9 @@ class JPSPlanner(Planner):
     search_kind: ClassVar[str] = "jps"
     expands: ClassVar[str] = "jump points"
 
-    def check_rules(self, diagonal):
+    def check_rules(self, diagonal, connectivity=8):
         check_jps(diagonal)
+        super().check_rules(diagonal, connectivity)
 
     def search_batch(self, grids, starts, goals, heuristics, diagonal):
         return jps_batch(grids, starts, goals, diagonal=diagonal)

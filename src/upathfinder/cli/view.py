@@ -12,7 +12,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("view", help="interactive page: click a task, watch planners search, compare cf",
                        description="Start a local web server with a page to set a start and a goal, run planners "
                                    "side by side, replay their expansions and compare the predicted cf with the "
-                                   "true one. Only the maps named here are read from disk.")
+                                   "true one. Only the maps named here are read from disk. A .map opens under "
+                                   "Moving AI's nocut rule (the format's own), a suite task under its suite's; "
+                                   "the page's diagonal menu changes it and each result names its rule.")
     p.add_argument("maps", nargs="*", metavar="MAP.map", help="Moving AI .map files to offer (at most 512x512)")
     p.add_argument("--suite", help="a suite .npz file, or upf64 / upf128 (built and cached on first use)")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")

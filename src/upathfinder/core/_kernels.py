@@ -3,6 +3,8 @@
 Everything here works on flat arrays: cell index i = row * W + col, ``blocked`` is uint8 (1 = obstacle).
 The A* OPEN list is an indexed binary heap (decrease-key) on the exact key (q(f), -q(g), index) with
 q(x) = round(x * 2**20); ordering by the flat index is ordering by (row, col).
+The move code ``diag`` is the diagonal rule's (0 squeeze, 1 cut, 2 nocut) or 3 for a 4-connected grid (no
+diagonal moves; the built-in heuristic is then the Manhattan distance).
 Per-call buffers are reset by stamping (a buffer entry is valid only when its stamp equals the call's), so
 solving many tasks never clears arrays.
 """
@@ -97,9 +99,17 @@ def _octile(r, c, gr, gc):
 
 
 @njit(cache=True, inline="always")
+def _base_h(r, c, gr, gc, diag):
+    """The built-in heuristic: octile on 8-connected grids, Manhattan on 4-connected ones (move code 3)."""
+    if diag == 3:
+        return 1.0 * (abs(r - gr) + abs(c - gc))
+    return _octile(r, c, gr, gc)
+
+
+@njit(cache=True, inline="always")
 def _move_ok(blocked, H, W, r, c, nr, nc, k, diag):
     """Whether the move k from (r, c) to (nr, nc) stays on the grid, lands on a free cell and obeys the
-    diagonal rule (codes of :class:`~upathfinder.core.grid.Diagonal`: 0 squeeze, 1 cut, 2 nocut).
+    move code (:func:`~upathfinder.core.grid.move_code`: 0 squeeze, 1 cut, 2 nocut, 3 no diagonal at all).
 
     The one neighbour test of every kernel (A*, focal, Dijkstra), so they search the same graph.
     """
@@ -109,6 +119,8 @@ def _move_ok(blocked, H, W, r, c, nr, nc, k, diag):
         return False
     if k < 4 or diag == 0:
         return True
+    if diag == 3:
+        return False
     s1 = blocked[r * W + nc]
     s2 = blocked[nr * W + c]
     if diag == 1:
@@ -185,7 +197,7 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
     gr = t // W
     gc = t % W
     if hmode == 0:
-        h0 = _octile(s // W, s % W, gr, gc)
+        h0 = _base_h(s // W, s % W, gr, gc, diag)
     else:
         h0 = harr[s]
     _open_start(g, seen, parent, k1, k2, node, pos, s, _q(weight * h0), stamp)
@@ -219,7 +231,7 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
                 else:
                     in_open = True
             if hmode == 0:
-                hv = _octile(nr, nc, gr, gc)
+                hv = _base_h(nr, nc, gr, gc, diag)
             else:
                 hv = harr[v]
                 if hv == np.inf:
@@ -350,8 +362,9 @@ def dijkstra_batch_kernel(blocked, goals, H, W, diag, out):
 
 
 @njit(cache=True)
-def cf_kernel(blocked, H, W, t, hstar, cf, mask):
-    """cf = min(1, h_oct / h*) at reachable free non-goal cells, 1 at the goal and obstacles, 0 where unreachable.
+def cf_kernel(blocked, H, W, t, hstar, cf, mask, diag):
+    """cf = min(1, h_base / h*) (h_base: octile, Manhattan for move code 3) at reachable free non-goal cells, 1 at
+    the goal and obstacles, 0 where unreachable.
 
     The min: h* >= h_oct exactly, but h* is a float sum along a path and h_oct a closed form, so the ratio can
     exceed 1 by a few ulps (1 + 1.8e-15 seen on 512x512); the target's range is [0, 1] exactly.
@@ -370,4 +383,4 @@ def cf_kernel(blocked, H, W, t, hstar, cf, mask):
         elif h == np.inf:
             cf[i] = 0.0
         else:
-            cf[i] = min(1.0, _octile(i // W, i % W, gr, gc) / h)
+            cf[i] = min(1.0, _base_h(i // W, i % W, gr, gc, diag) / h)

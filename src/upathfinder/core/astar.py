@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from upathfinder.core._lazy import kernels as K
-from upathfinder.core.grid import Diagonal, check_cell, check_grid, diagonal_code
+from upathfinder.core.grid import Diagonal, check_cell, check_grid, move_code
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
 
@@ -110,7 +110,7 @@ def check_heuristic(heuristic: object, shape: tuple[int, ...], name: str = "heur
 
 def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuristic: np.ndarray | None = None,
           weight: float = 1.0, diagonal: Diagonal | str = Diagonal.SQUEEZE, reopen: bool = False,
-          record_order: bool = False) -> SearchResult:
+          record_order: bool = False, connectivity: int = 8) -> SearchResult:
     """Solve one task with A* (weight 1) or Weighted A* (f = g + weight·h).
 
     Args:
@@ -123,6 +123,8 @@ def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuris
             docs/ARCHITECTURE.md, "Diagonal rule").
         reopen: reopen closed nodes whose g improves (for inconsistent heuristics).
         record_order: also return the expanded cells in expansion order (``SearchResult.order``).
+        connectivity: 8 (default) or 4 (straight moves only: the diagonal rule does not apply and the built-in
+            heuristic is the Manhattan distance).
 
     Returns:
         SearchResult; an unreachable goal gives ``found=False`` and ``cost=inf``.
@@ -148,7 +150,7 @@ def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuris
     blocked = grid.view(np.uint8).ravel()
     ws, stamp = _workspace(H * W)
     si, ti = s[0] * W + s[1], t[0] * W + t[1]
-    code, bits = diagonal_code(diagonal), _key_bits(grid)
+    code, bits = move_code(diagonal, connectivity), _key_bits(grid)
     # Without reopening each cell is closed at most once, so H * W entries always suffice.
     order = np.empty(H * W, dtype=np.int64) if record_order else _NO_ORDER
     found, cost, exp, gen = K.astar_kernel(blocked, H, W, si, ti, hmode, harr, w, code, bool(reopen), bits,
@@ -254,7 +256,7 @@ def batch_buffers(g3: np.ndarray, n: int) -> tuple[np.ndarray, tuple[np.ndarray,
 
 def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heuristics: np.ndarray | None = None,
                 weight: float = 1.0, diagonal: Diagonal | str = Diagonal.SQUEEZE,
-                reopen: bool = False) -> BatchResult:
+                reopen: bool = False, connectivity: int = 8) -> BatchResult:
     """Solve N tasks in one compiled call (no per-task Python work).
 
     Args:
@@ -266,6 +268,8 @@ def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heu
         diagonal: diagonal rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md,
             "Diagonal rule").
         reopen: reopen closed nodes.
+        connectivity: 8 (default) or 4 (straight moves only: the diagonal rule does not apply and the built-in
+            heuristic is the Manhattan distance).
 
     Returns:
         BatchResult, identical task by task to ``astar``.
@@ -280,12 +284,13 @@ def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heu
     g3, starts, goals, harr = check_batch(grids, starts, goals, heuristics)
     n, H, W = starts.shape[0], g3.shape[1], g3.shape[2]
     w = check_weight(weight)
+    code = move_code(diagonal, connectivity)
     hmode = 0 if harr is None else 1
     if harr is None:
         harr = np.zeros((1, 1), dtype=np.float64)
     blocked, (cost, exp, gen, found) = batch_buffers(g3, n)
     if n:
         bits = _key_bits(g3)
-        K.astar_batch_kernel(blocked, starts, goals, hmode, harr, w, diagonal_code(diagonal), bool(reopen),
+        K.astar_batch_kernel(blocked, starts, goals, hmode, harr, w, code, bool(reopen),
                              H, W, bits, cost, exp, gen, found)
     return BatchResult(cost, exp, gen, found)

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from upathfinder.core._lazy import kernels as K
-from upathfinder.core.grid import Diagonal, check_cell, check_grid, diagonal_code, octile
+from upathfinder.core.grid import Diagonal, check_cell, check_grid, move_code, octile
 from upathfinder.errors import InputError
 
 __all__ = ["dijkstra", "dijkstra_batch", "correction_factor", "learned_heuristic", "CF_FLOOR", "CF_SLACK"]
@@ -18,7 +18,8 @@ CF_FLOOR = 1e-9
 CF_SLACK = 1e-6
 
 
-def dijkstra(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str = Diagonal.SQUEEZE) -> np.ndarray:
+def dijkstra(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str = Diagonal.SQUEEZE, *,
+             connectivity: int = 8) -> np.ndarray:
     """Exact cost-to-go to ``goal`` from every cell.
 
     Args:
@@ -27,6 +28,8 @@ def dijkstra(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str = D
         diagonal: the diagonal rule (use the one the search uses) (default ``squeeze``, the API's rule; Moving AI's is
             ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
 
+        connectivity: 8 (default) or 4 (straight moves only: the diagonal rule does not apply and the built-in
+            heuristic is the Manhattan distance).
     Returns:
         float64 (H, W): h*, ``inf`` at obstacles and at cells that cannot reach the goal.
 
@@ -40,15 +43,16 @@ def dijkstra(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str = D
     H, W = grid.shape
     out = np.empty((1, H * W), dtype=np.float64)
     K.dijkstra_batch_kernel(grid.view(np.uint8).reshape(1, H * W), np.array([t], dtype=np.int64), H, W,
-                            diagonal_code(diagonal), out)
+                            move_code(diagonal, connectivity), out)
     return out.reshape(H, W)
 
 
-def dijkstra_batch(grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | str = Diagonal.SQUEEZE) -> np.ndarray:
+def dijkstra_batch(grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | str = Diagonal.SQUEEZE, *,
+                   connectivity: int = 8) -> np.ndarray:
     """``dijkstra`` for N tasks in one compiled call: grids (N, H, W) or (H, W), goals (N, 2) -> (N, H, W).
 
-    ``diagonal``: the rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md,
-    "Diagonal rule").
+    ``connectivity``: 8 (default) or 4, as for :func:`dijkstra`. ``diagonal``: the rule (default ``squeeze``, the
+    API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
     """
     if not isinstance(grids, np.ndarray) or grids.dtype != np.bool_ or grids.ndim not in (2, 3):
         raise InputError("grids must be a bool array (N, H, W) or (H, W)")
@@ -71,22 +75,23 @@ def dijkstra_batch(grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | st
         raise InputError(f"goal {j} ({r[j]}, {c[j]}) is an obstacle")
     out = np.empty((n, H * W), dtype=np.float64)
     blocked = np.ascontiguousarray(g3).view(np.uint8).reshape(g3.shape[0], H * W)
-    K.dijkstra_batch_kernel(blocked, goals, H, W, diagonal_code(diagonal), out)
+    K.dijkstra_batch_kernel(blocked, goals, H, W, move_code(diagonal, connectivity), out)
     return out.reshape(n, H, W)
 
 
-def cf_from_hstar(grid: np.ndarray, goal: Sequence[int], hstar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def cf_from_hstar(grid: np.ndarray, goal: Sequence[int], hstar: np.ndarray,
+                  connectivity: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """cf and training mask from an already computed h* (see ``correction_factor``)."""
     H, W = grid.shape
     cf = np.empty(H * W, dtype=np.float64)
     mask = np.empty(H * W, dtype=np.bool_)
     K.cf_kernel(np.ascontiguousarray(grid).view(np.uint8).ravel(), H, W, int(goal[0]) * W + int(goal[1]),
-                np.ascontiguousarray(hstar, dtype=np.float64).ravel(), cf, mask)
+                np.ascontiguousarray(hstar, dtype=np.float64).ravel(), cf, mask, move_code("squeeze", connectivity))
     return cf.reshape(H, W), mask.reshape(H, W)
 
 
-def correction_factor(grid: np.ndarray, goal: Sequence[int],
-                      diagonal: Diagonal | str = Diagonal.SQUEEZE) -> tuple[np.ndarray, np.ndarray]:
+def correction_factor(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str = Diagonal.SQUEEZE, *,
+                      connectivity: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """The learning target cf = h_oct / h* and the loss mask.
 
     The range is [0, 1] exactly (docs/ARCHITECTURE.md, "cf range"): min(1, h_oct / h*) at free non-goal
@@ -100,6 +105,8 @@ def correction_factor(grid: np.ndarray, goal: Sequence[int],
         diagonal: the diagonal rule of h* (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
             docs/ARCHITECTURE.md, "Diagonal rule").
 
+        connectivity: 8 (default) or 4 (straight moves only: the diagonal rule does not apply and cf's
+            numerator is the Manhattan distance).
     Returns:
         (cf, mask): cf float64 (H, W) in [0, 1]; mask bool (H, W) = free & not goal (the loss mask).
 
@@ -110,8 +117,8 @@ def correction_factor(grid: np.ndarray, goal: Sequence[int],
         ([[1.0, 1.0, 1.0]], [[False, True, True]])
     """
     grid = check_grid(grid)
-    hstar = dijkstra(grid, goal, diagonal)
-    return cf_from_hstar(grid, goal, hstar)
+    hstar = dijkstra(grid, goal, diagonal, connectivity=connectivity)
+    return cf_from_hstar(grid, goal, hstar, connectivity)
 
 
 def learned_heuristic(cf: np.ndarray, goal: Sequence[int]) -> np.ndarray:

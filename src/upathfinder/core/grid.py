@@ -11,7 +11,8 @@ import numpy as np
 
 from upathfinder.errors import InputError
 
-__all__ = ["Diagonal", "SQRT2", "octile", "octile_batch", "check_grid", "check_cell", "diagonal_code"]
+__all__ = ["Diagonal", "SQRT2", "octile", "octile_batch", "check_grid", "check_cell", "diagonal_code",
+           "check_connectivity", "move_code", "manhattan"]
 
 SQRT2 = math.sqrt(2.0)
 
@@ -47,6 +48,47 @@ _CODES = {Diagonal.SQUEEZE: 0, Diagonal.CUT: 1, Diagonal.NOCUT: 2}
 def diagonal_code(value: Diagonal | str) -> int:
     """The integer the compiled kernels take for a diagonal rule."""
     return _CODES[Diagonal.parse(value)]
+
+
+def check_connectivity(connectivity: object) -> int:
+    """Validate a grid connectivity: 8 (the default: 4 straight moves of cost 1, 4 diagonal of cost sqrt(2)
+    under the diagonal rule) or 4 (straight moves only; the diagonal rule does not apply).
+
+    Example:
+        >>> check_connectivity(4)
+        4
+        >>> check_connectivity(6)
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: connectivity must be 4 or 8, got 6
+    """
+    if isinstance(connectivity, bool) or connectivity not in (4, 8):
+        raise InputError(f"connectivity must be 4 or 8, got {connectivity!r}")
+    return int(connectivity)
+
+
+def move_code(diagonal: Diagonal | str, connectivity: int = 8) -> int:
+    """The integer the compiled kernels take for the moves: the diagonal rule's code, or 3 on a 4-connected grid.
+
+    Example:
+        >>> move_code("nocut"), move_code("nocut", 4)
+        (2, 3)
+    """
+    code = diagonal_code(diagonal)
+    return 3 if check_connectivity(connectivity) == 4 else code
+
+
+def manhattan(shape: tuple[int, int] | np.ndarray, goal: Sequence[int]) -> np.ndarray:
+    """Manhattan distance of every cell to ``goal``: the exact cost-to-go of an empty 4-connected grid.
+
+    Example:
+        >>> manhattan((2, 3), (0, 0)).tolist()
+        [[0.0, 1.0, 2.0], [1.0, 2.0, 3.0]]
+    """
+    if isinstance(shape, np.ndarray):
+        shape = shape.shape
+    dr = np.abs(np.arange(int(shape[0]), dtype=np.float64) - int(goal[0]))[:, None]
+    return dr + np.abs(np.arange(int(shape[1]), dtype=np.float64) - int(goal[1]))[None, :]
 
 
 def check_grid(grid: object, name: str = "grid") -> np.ndarray:

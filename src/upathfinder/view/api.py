@@ -240,7 +240,7 @@ def handle_plan(data: ViewData, req: dict) -> dict:
     # A search that cannot record the order (focal) still shows its expanded cells, unordered.
     order = result.order if result.order is not None else np.argwhere(result.closed)
     out.update(expanded=order.tolist(), time_s=t2 - t0, ordered=result.order is not None, diagonal=diagonal,
-               expansions_of=planner.expands)
+               connectivity=8, expansions_of=planner.expands)
     return out
 
 
