@@ -106,3 +106,22 @@ def path_cost(path, grid, rule):
         assert allowed(grid, r, c, dr, dc, rule), f"illegal move {(r, c)} -> {(nr, nc)} under {rule}"
         cost += 1.0 if dr == 0 or dc == 0 else SQRT2
     return cost
+
+
+def grid_tasks(max_side: int = 18, max_density: float = 0.6):
+    """Hypothesis strategy: (grid, start, goal) on a random grid (any side 1..max_side), start and goal free."""
+    from hypothesis import strategies as st
+
+    @st.composite
+    def draw_task(draw):
+        h, w = draw(st.integers(1, max_side)), draw(st.integers(1, max_side))
+        rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+        grid = rng.random((h, w)) < draw(st.floats(0.0, max_density))
+        free = np.argwhere(~grid)
+        if len(free) == 0:
+            grid[0, 0] = False
+            free = np.argwhere(~grid)
+        i, j = rng.integers(0, len(free), 2)
+        return grid, tuple(int(x) for x in free[i]), tuple(int(x) for x in free[j])
+
+    return draw_task()

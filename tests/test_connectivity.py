@@ -8,6 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import upathfinder
+from reference import grid_tasks
 from upathfinder.cli.main import main
 from upathfinder.core.grid import manhattan
 from upathfinder.errors import InputError
@@ -29,21 +30,8 @@ def bfs(grid, goal):
     return d
 
 
-@st.composite
-def tasks(draw):
-    h, w = draw(st.integers(1, 20)), draw(st.integers(1, 20))
-    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
-    grid = rng.random((h, w)) < draw(st.floats(0.0, 0.6))
-    free = np.argwhere(~grid)
-    if len(free) == 0:
-        grid[0, 0] = False
-        free = np.argwhere(~grid)
-    i, j = rng.integers(0, len(free), 2)
-    return grid, tuple(int(x) for x in free[i]), tuple(int(x) for x in free[j])
-
-
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(tasks(), st.sampled_from(["squeeze", "cut", "nocut"]), st.sampled_from([1.0, 2.0]))
+@given(grid_tasks(20), st.sampled_from(["squeeze", "cut", "nocut"]), st.sampled_from([1.0, 2.0]))
 def test_four_connected_astar_dijkstra_and_cf_equal_bfs(task, rule, weight):
     grid, s, t = task
     ref = bfs(grid, t)

@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import upathfinder
-from reference import path_cost, ref_astar
+from reference import grid_tasks, path_cost, ref_astar
 from upathfinder.cli.main import main
 from upathfinder.core.flowfield import descend, descend_batch, flow_field
 from upathfinder.errors import InputError
@@ -18,23 +18,10 @@ from upathfinder.planners import get_planner
 RULES = ["squeeze", "cut", "nocut"]
 
 
-@st.composite
-def tasks(draw):
-    h, w = draw(st.integers(1, 16)), draw(st.integers(1, 16))
-    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
-    grid = rng.random((h, w)) < draw(st.floats(0.0, 0.6))
-    free = np.argwhere(~grid)
-    if len(free) == 0:
-        grid[0, 0] = False
-        free = np.argwhere(~grid)
-    i, j = rng.integers(0, len(free), 2)
-    return grid, tuple(int(x) for x in free[i]), tuple(int(x) for x in free[j]), draw(st.sampled_from(RULES))
-
-
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(tasks())
-def test_flowfield_costs_equal_astar_and_paths_are_legal(task):
-    grid, s, t, rule = task
+@given(grid_tasks(16), st.sampled_from(RULES))
+def test_flowfield_costs_equal_astar_and_paths_are_legal(task, rule):
+    grid, s, t = task
     ref = ref_astar(grid, s, t, rule)
     got = get_planner("flowfield").plan(grid, s, t, diagonal=rule)
     assert got.found == ref[0]

@@ -5,33 +5,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 import upathfinder
-from reference import path_cost, ref_astar
+from reference import grid_tasks, path_cost, ref_astar
 from upathfinder.core.jps import jps, jps_batch
 from upathfinder.errors import InputError
 from upathfinder.maps.registry import generate
 
 
-@st.composite
-def tasks(draw):
-    h = draw(st.integers(1, 18))
-    w = draw(st.integers(1, 18))
-    density = draw(st.floats(0.0, 0.6))
-    seed = draw(st.integers(0, 2**32 - 1))
-    rng = np.random.default_rng(seed)
-    grid = rng.random((h, w)) < density
-    free = np.argwhere(~grid)
-    if len(free) == 0:
-        grid[0, 0] = False
-        free = np.argwhere(~grid)
-    i, j = rng.integers(0, len(free), 2)
-    return grid, tuple(int(x) for x in free[i]), tuple(int(x) for x in free[j])
-
-
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(tasks())
+@given(grid_tasks())
 def test_jps_costs_equal_astar_nocut_and_paths_are_legal(task):
     grid, s, t = task
     ref = ref_astar(grid, s, t, "nocut")
