@@ -1,12 +1,14 @@
 """Planners: one interface over the core searches (same tie rule, same counting, comparable expansions).
 
 ``get_planner(name)`` understands ``astar``, ``wastar:W``, ``upath[:WEIGHTS]``, ``transpath``, ``oracle``
-(A* with some heuristic and weight) and ``bounded:B[:WEIGHTS]``, ``focal:B[:WEIGHTS]`` (a learned guide with a
-guaranteed cost <= B * optimum, see :mod:`upathfinder.core.focal`). A name is parsed once into a typed
-:class:`PlannerSpec` whose kind comes from the registry :data:`KINDS` (:func:`register_kind` adds one: the CLI
-help, the viewer's menu and the report labels follow). ``HeuristicPlanner`` wraps any heuristic a
-user computes in Python. ``planner.prepare(grid, goal)`` computes the heuristic of one goal once (the network
-sees only the map and the goal), and ``plan_many(grid, goal, starts)`` reuses it for many starts.
+(A* with some heuristic and weight), ``jps`` (jump point search: its expansions count jump points),
+``flowfield`` (one backward Dijkstra per goal, every start descends it) and ``bounded:B[:WEIGHTS]``,
+``focal:B[:WEIGHTS]`` (a learned guide with a guaranteed cost <= B * optimum, see :mod:`upathfinder.core.focal`).
+A name is parsed once into a typed :class:`PlannerSpec` whose kind comes from the registry :data:`KINDS`
+(:func:`register_kind` adds one: the CLI help, the viewer's menu and the report labels follow).
+``HeuristicPlanner`` wraps any heuristic a user computes in Python. ``planner.prepare(grid, goal)`` computes the
+heuristic of one goal once (the network sees only the map and the goal), and ``plan_many(grid, goal, starts)``
+reuses it for many starts.
 """
 
 from __future__ import annotations
@@ -14,25 +16,29 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
 from upathfinder.core.astar import BatchResult, astar, astar_batch, check_heuristic, check_weight
 from upathfinder.core.dijkstra import dijkstra_batch, learned_heuristic
+from upathfinder.core.flowfield import descend, descend_batch
 from upathfinder.core.focal import bounded_astar, bounded_batch, check_bound, focal_batch, focal_search
-from upathfinder.core.grid import Diagonal, check_cell, check_grid, octile_batch
+from upathfinder.core.grid import Diagonal, check_cell, check_connectivity, check_grid, octile_batch
+from upathfinder.core.jps import check_jps, jps, jps_batch
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
 
 __all__ = ["Planner", "AStarPlanner", "OraclePlanner", "LearnedPlanner", "HeuristicPlanner", "GuidedPlanner",
-           "BoundedPlanner", "FocalPlanner", "PreparedGoal", "get_planner", "PLANNER_HELP", "FOCAL_DEFAULT_KEY",
-           "PlannerSpec", "PlannerKind", "PlannerOptions", "KINDS", "register_kind", "planner_help",
-           "SearchSpec", "share_guides",
-           "octile_batch"]
+           "BoundedPlanner", "FocalPlanner", "JPSPlanner", "FlowFieldPlanner", "PreparedGoal", "get_planner",
+           "PLANNER_HELP", "FOCAL_DEFAULT_KEY", "PlannerSpec", "PlannerKind", "PlannerOptions", "KINDS",
+           "register_kind", "planner_help", "SearchSpec", "share_guides", "octile_batch"]
+
 #: FOCAL order of ``focal:B``: g + the learned h. Measured on UPF-64 (docs/benchmarks.md, bench_bounds.py):
 #: fewer expansions than ordering by h alone at every bound, and more optimal paths (h alone is greedy inside
 #: the bound and drifts to its edge). ``focal-h:B`` keeps the other order.
 FOCAL_DEFAULT_KEY = "gh"
+_WARM: set[type] = set()  # planner classes whose compiled search this process has loaded
 
 
 @dataclass(frozen=True)
@@ -41,9 +47,11 @@ class SearchSpec:
 
     Attributes:
         kind: ``astar`` (A* with ``weight``), ``bounded`` / ``focal`` (the core's bounded A* and focal search
-            with ``bound`` and ``key``), ``planner`` (``planner.search_batch``: a subclass's own search, on the
-            heuristics of its heuristic phase) or ``solve`` (``planner.solve_batch``: a subclass's own
-            ``solve_batch``, heuristics included, so its whole time is search time).
+            with ``bound`` and ``key``), ``jps`` (jump point search, no heuristic), ``descend`` (the flow field's
+            descent of the heuristics, which are then the goals' exact fields h*), ``planner``
+            (``planner.search_batch``: a subclass's own search, on the heuristics of its heuristic phase) or
+            ``solve`` (``planner.solve_batch``: a subclass's own ``solve_batch``, heuristics included, so its
+            whole time is search time).
         planner: the planner of the ``planner`` and ``solve`` kinds (sent to the workers when it pickles;
             otherwise the search runs in the evaluating process).
 
@@ -68,11 +76,17 @@ class SearchSpec:
             return bounded_batch(grids, starts, goals, heuristics, bound=self.bound, diagonal=diagonal)
         if self.kind == "focal":
             return focal_batch(grids, starts, goals, heuristics, bound=self.bound, key=self.key, diagonal=diagonal)
+        if self.kind == "jps":
+            return jps_batch(grids, starts, goals, diagonal=diagonal)
+        if self.kind == "descend":
+            fields = dijkstra_batch(grids, goals, diagonal) if heuristics is None else heuristics
+            return descend_batch(grids, fields, starts, goals, diagonal)
         if self.kind == "planner":
             return self.planner.search_batch(grids, starts, goals, heuristics, diagonal)
         if self.kind == "solve":
             return self.planner.solve_batch(grids, starts, goals, diagonal)
-        raise InputError(f"unknown search kind {self.kind!r} (expected astar, bounded, focal, planner, solve)")
+        raise InputError(f"unknown search kind {self.kind!r} (expected astar, bounded, focal, jps, descend, planner, "
+                         "solve)")
 
 
 @dataclass
@@ -88,6 +102,25 @@ class Planner:
     name: str
     weight: float = 1.0
     learned: bool = field(default=False, init=False)
+    #: What ``SearchResult.expansions`` counts for this planner (``cells``; JPS: ``jump points``).
+    expands: ClassVar[str] = "cells"
+    #: Grid connectivities the planner searches (4: ``astar`` / ``wastar:W`` only, through the core ``astar``).
+    connectivities: ClassVar[tuple[int, ...]] = (8,)
+
+    def check_rules(self, diagonal: Diagonal | str, connectivity: int = 8) -> None:
+        """Refuse a move rule this planner cannot search (one line), before any work.
+
+        Example:
+            >>> get_planner("upath").check_rules("squeeze", 4)  # doctest: +ELLIPSIS
+            Traceback (most recent call last):
+            ...
+            upathfinder.errors.InputError: planner 'upath' searches 8-connected grids only (its network ...
+        """
+        Diagonal.parse(diagonal)
+        if check_connectivity(connectivity) not in self.connectivities:
+            why = " (its network models 8-connected costs)" if self.learned else ""
+            raise InputError(f"planner {self.name!r} searches 8-connected grids only{why}; connectivity 4 is for "
+                             "astar and wastar:W")
 
     def heuristics(self, grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | str,
                    batch_size: int = 32) -> np.ndarray | None:
@@ -97,7 +130,9 @@ class Planner:
     def solve_batch(self, grids: np.ndarray, starts: np.ndarray, goals: np.ndarray,
                     diagonal: Diagonal | str = Diagonal.SQUEEZE, heuristics: np.ndarray | None = None,
                     batch_size: int = 32) -> BatchResult:
-        """Solve N tasks; ``heuristics`` may be passed when already computed (so timing can split them)."""
+        """Solve N tasks; ``heuristics`` may be passed when already computed (so timing can split them).
+        ``diagonal``: the move rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+        docs/ARCHITECTURE.md, "Diagonal rule")."""
         if heuristics is None:
             heuristics = self.heuristics(grids, goals, diagonal, batch_size)
         return self.search_batch(grids, starts, goals, heuristics, diagonal)
@@ -145,7 +180,8 @@ class Planner:
 
     def prepare(self, grid: np.ndarray, goal: Sequence[int],
                 diagonal: Diagonal | str = Diagonal.SQUEEZE) -> PreparedGoal:
-        """Compute the heuristic of one (map, goal) once, for any number of starts.
+        """Compute the heuristic of one (map, goal) once, for any number of starts; ``diagonal``: the move rule
+        (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
 
         Example:
             >>> g = np.zeros((8, 8), bool)
@@ -153,6 +189,7 @@ class Planner:
             >>> [pg.plan(s).expansions for s in [(0, 0), (7, 0)]]
             [7, 7]
         """
+        self.check_rules(diagonal)
         grid = check_grid(grid)
         t = check_cell(grid, goal, "goal")
         h = self.heuristics(grid[None], np.array([t], dtype=np.int64), diagonal, 1)
@@ -160,14 +197,17 @@ class Planner:
 
     def plan(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
              diagonal: Diagonal | str = Diagonal.SQUEEZE, record_order: bool = False) -> SearchResult:
-        """Solve one task and return the full result (path, closed set; the expansion order on request)."""
+        """Solve one task and return the full result (path, closed set; the expansion order on request);
+        ``diagonal``: the move rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+        docs/ARCHITECTURE.md, "Diagonal rule")."""
         grid = check_grid(grid)
         check_cell(grid, start, "start")  # before the heuristic: a bad start must not cost a network call
         return self.prepare(grid, goal, diagonal).plan(start, record_order=record_order)
 
     def plan_timed(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
                    diagonal: Diagonal | str = Diagonal.SQUEEZE) -> tuple[SearchResult, float, float]:
-        """``plan`` plus its two phases' wall times: ``(result, predict_s, search_s)``.
+        """``plan`` plus its two phases' wall times: ``(result, predict_s, search_s)``; ``diagonal`` as for
+        ``plan`` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
 
         ``predict_s`` is the heuristic phase (the network for learned planners, h* for ``oracle``, ~0 for
         octile); loading a model is not in it (``warm_up`` runs before the clock starts).
@@ -180,15 +220,29 @@ class Planner:
         """
         grid = check_grid(grid)
         check_cell(grid, start, "start")  # before the heuristic: a bad start must not cost a network call
-        self.warm_up()
+        self.warm_up(diagonal)
         t0 = time.perf_counter()
         prepared = self.prepare(grid, goal, diagonal)
         t1 = time.perf_counter()
         r = prepared.plan(start)
         return r, t1 - t0, time.perf_counter() - t1
 
-    def warm_up(self) -> None:
-        """Load whatever the planner needs before its first prediction (weights); nothing for octile planners."""
+    def warm_up(self, diagonal: Diagonal | str = Diagonal.SQUEEZE) -> float:
+        """Load what the planner needs before its first timed call: its compiled search (numba's disk cache,
+        about a second on first use in a process; once per planner class) and, for learned planners, weights.
+        Returns the seconds it took (0.0 once done).
+
+        Example:
+            >>> p = get_planner("jps")
+            >>> p.warm_up() >= 0.0, p.warm_up()
+            (True, 0.0)
+        """
+        if type(self) in _WARM:
+            return 0.0
+        t0 = time.perf_counter()
+        self.search(np.zeros((2, 2), bool), (0, 0), (1, 1), None, diagonal)
+        _WARM.add(type(self))
+        return time.perf_counter() - t0
 
     def weights_used(self) -> tuple[str, ...]:
         """The weights (shipped names or files) this planner loads, its guide's included; () for none.
@@ -201,7 +255,9 @@ class Planner:
 
     def plan_many(self, grid: np.ndarray, goal: Sequence[int], starts: Sequence[Sequence[int]],
                   diagonal: Diagonal | str = Diagonal.SQUEEZE) -> list[SearchResult]:
-        """Solve many starts to one goal with one heuristic computation (one network call).
+        """Solve many starts to one goal with one heuristic computation (one network call); ``diagonal``: the
+        move rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal
+        rule").
 
         Example:
             >>> g = np.zeros((8, 8), bool)
@@ -233,7 +289,37 @@ class PreparedGoal:
 
 @dataclass
 class AStarPlanner(Planner):
-    """A* (weight 1) or Weighted A* with the octile heuristic."""
+    """A* (weight 1) or Weighted A* with the octile heuristic (Manhattan on a 4-connected grid)."""
+
+    connectivities: ClassVar[tuple[int, ...]] = (4, 8)
+
+
+@dataclass
+class JPSPlanner(Planner):
+    """Jump point search: optimal like A*, ``nocut`` only; its expansions are jump points (not comparable with
+    A*'s cell expansions).
+
+    Example:
+        >>> p = get_planner("jps")
+        >>> r = p.plan(np.zeros((8, 8), bool), (0, 0), (7, 7), diagonal="nocut")
+        >>> round(r.cost, 4), len(r.path), r.expansions
+        (9.8995, 8, 1)
+    """
+
+    expands: ClassVar[str] = "jump points"
+
+    def check_rules(self, diagonal, connectivity=8):
+        check_jps(diagonal)
+        super().check_rules(diagonal, connectivity)
+
+    def kernel(self) -> SearchSpec:
+        return SearchSpec("jps")
+
+    def warm_up(self, diagonal: Diagonal | str = Diagonal.NOCUT) -> float:
+        return super().warm_up(Diagonal.NOCUT)  # its one rule, whatever the caller plans with
+
+    def search(self, grid, start, goal, heuristic, diagonal, record_order=False):
+        return jps(grid, start, goal, diagonal=diagonal, record_order=record_order)
 
 
 @dataclass
@@ -246,6 +332,30 @@ class OraclePlanner(Planner):
     def heuristic_key(self):
         own = type(self).heuristics is OraclePlanner.heuristics and self.search_spec().kind != "solve"
         return ("oracle",) if own else super().heuristic_key()
+
+
+@dataclass
+class FlowFieldPlanner(OraclePlanner):
+    """The exact flow field: one backward Dijkstra from the goal (its heuristic phase, shared by every start of
+    that goal through ``prepare`` / ``plan_many``), then each start descends it (optimal; the tie rule is in
+    :mod:`upathfinder.core.flowfield`). Its expansions are the cells the backward search settled.
+
+    Example:
+        >>> p = get_planner("flowfield")
+        >>> [round(r.cost, 3) for r in p.plan_many(np.zeros((8, 8), bool), (7, 7), [(0, 0), (7, 0), (7, 6)])]
+        [9.899, 7.0, 1.0]
+    """
+
+    expands: ClassVar[str] = "cells settled by the backward search"
+
+    def kernel(self) -> SearchSpec:
+        return SearchSpec("descend")
+
+    def search(self, grid, start, goal, heuristic, diagonal, record_order=False):
+        # a descent expands nothing in order: ``order`` stays None (the viewer draws the settled cells)
+        if heuristic is None:
+            heuristic = self.heuristics(grid[None], np.array([goal], dtype=np.int64), diagonal)[0]
+        return descend(grid, heuristic, start, goal, diagonal)
 
 
 @dataclass
@@ -313,9 +423,13 @@ class LearnedPlanner(Planner):
     def __post_init__(self):
         self.learned = True
 
-    def warm_up(self) -> None:
-        """Load the weights now (so that the first ``plan_timed`` measures prediction, not loading)."""
+    def warm_up(self, diagonal: Diagonal | str = Diagonal.SQUEEZE) -> float:
+        """Load the weights and the search now (so that the first ``plan_timed`` measures prediction, not loading)."""
+        t0 = time.perf_counter()
+        loaded = self._model is not None
         _ = self.model
+        searched = super().warm_up(diagonal)
+        return searched if loaded else time.perf_counter() - t0
 
     def weights_used(self) -> tuple[str, ...]:
         return (self.weights,)
@@ -366,8 +480,8 @@ class GuidedPlanner(Planner):
         self.bound = check_bound(self.bound)
         self.learned = bool(self.guide.learned)
 
-    def warm_up(self) -> None:
-        self.guide.warm_up()
+    def warm_up(self, diagonal: Diagonal | str = Diagonal.SQUEEZE) -> float:
+        return self.guide.warm_up(diagonal)
 
     def weights_used(self) -> tuple[str, ...]:
         return self.guide.weights_used()
@@ -600,6 +714,10 @@ for _kind in (
     PlannerKind("transpath", lambda spec, name, o: _learned(name, "transpath", o), learned=True,
                 summary="A* with TransPath's cf model"),
     PlannerKind("oracle", lambda spec, name, o: OraclePlanner(name), summary="A* with the exact h*"),
+    PlannerKind("jps", lambda spec, name, o: JPSPlanner(name),
+                summary="jump point search (nocut only; expansions count jump points)"),
+    PlannerKind("flowfield", lambda spec, name, o: FlowFieldPlanner(name),
+                summary="exact flow field: one backward Dijkstra per goal, every start descends it"),
     PlannerKind("bounded", _guided(BoundedPlanner), **_BOUND,
                 summary="A* with h_B = min(max(h, h_oct), B h_oct): cost <= B x optimum"),
     PlannerKind("focal", _guided(FocalPlanner), **_BOUND,
@@ -620,7 +738,8 @@ def get_planner(name: str, *, device: str = "cpu", fast: bool = False, backend: 
     """Build a planner from its command-line name (parsed by :meth:`PlannerSpec.parse`).
 
     Args:
-        name: ``astar``, ``wastar:W``, ``upath`` (shipped default), ``upath:PATH_OR_NAME``, ``transpath``,
+        name: ``astar``, ``wastar:W``, ``jps`` (jump point search, ``nocut`` only), ``flowfield``,
+            ``upath`` (shipped default), ``upath:PATH_OR_NAME``, ``transpath``,
             ``oracle``, ``bounded:B[:WEIGHTS]``, ``focal:B[:WEIGHTS]`` (FOCAL ordered by
             :data:`FOCAL_DEFAULT_KEY`), ``focal-h:B[:WEIGHTS]`` / ``focal-gh:B[:WEIGHTS]`` (FOCAL ordered by
             h / by g + h), or any kind added with :func:`register_kind`. B >= 1; WEIGHTS as for ``upath``

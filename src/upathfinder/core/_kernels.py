@@ -3,6 +3,8 @@
 Everything here works on flat arrays: cell index i = row * W + col, ``blocked`` is uint8 (1 = obstacle).
 The A* OPEN list is an indexed binary heap (decrease-key) on the exact key (q(f), -q(g), index) with
 q(x) = round(x * 2**20); ordering by the flat index is ordering by (row, col).
+The move code ``diag`` is the diagonal rule's (0 squeeze, 1 cut, 2 nocut) or 3 for a 4-connected grid (no
+diagonal moves; the built-in heuristic is then the Manhattan distance).
 Per-call buffers are reset by stamping (a buffer entry is valid only when its stamp equals the call's), so
 solving many tasks never clears arrays.
 """
@@ -97,9 +99,17 @@ def _octile(r, c, gr, gc):
 
 
 @njit(cache=True, inline="always")
+def _base_h(r, c, gr, gc, diag):
+    """The built-in heuristic: octile on 8-connected grids, Manhattan on 4-connected ones (move code 3)."""
+    if diag == 3:
+        return 1.0 * (abs(r - gr) + abs(c - gc))
+    return _octile(r, c, gr, gc)
+
+
+@njit(cache=True, inline="always")
 def _move_ok(blocked, H, W, r, c, nr, nc, k, diag):
     """Whether the move k from (r, c) to (nr, nc) stays on the grid, lands on a free cell and obeys the
-    diagonal rule (codes of :class:`~upathfinder.core.grid.Diagonal`: 0 squeeze, 1 cut, 2 nocut).
+    move code (:func:`~upathfinder.core.grid.move_code`: 0 squeeze, 1 cut, 2 nocut, 3 no diagonal at all).
 
     The one neighbour test of every kernel (A*, focal, Dijkstra), so they search the same graph.
     """
@@ -109,11 +119,67 @@ def _move_ok(blocked, H, W, r, c, nr, nc, k, diag):
         return False
     if k < 4 or diag == 0:
         return True
+    if diag == 3:
+        return False
     s1 = blocked[r * W + nc]
     s2 = blocked[nr * W + c]
     if diag == 1:
         return not (s1 and s2)
     return not (s1 or s2)
+
+
+@njit(cache=True, inline="always")
+def _target(blocked, H, W, u, k, diag):
+    """The cell (flat) that move k leads to from cell u when ``_move_ok`` allows it, else -1."""
+    r = u // W
+    c = u - r * W
+    nr = r + _DR[k]
+    nc = c + _DC[k]
+    if not _move_ok(blocked, H, W, r, c, nr, nc, k, diag):
+        return -1
+    return nr * W + nc
+
+
+@njit(cache=True, inline="always")
+def _open_start(g, seen, parent, k1, k2, node, pos, s, key, stamp):
+    """OPEN = {s} with g = 0 and heap key ``key`` (the first step of every search on these buffers)."""
+    g[s] = 0.0
+    seen[s] = stamp
+    parent[s] = -1
+    _sift_up(k1, k2, node, pos, 0, key, np.int64(s), s)
+
+
+@njit(cache=True, inline="always")
+def _close(closed, order, record, u, expansions, stamp):
+    """Mark u closed; with ``record`` write it at ``order[expansions]`` while there is room. Returns the new
+    expansion count."""
+    closed[u] = stamp
+    if record and expansions < order.shape[0]:
+        order[expansions] = u
+    return expansions + 1
+
+
+@njit(cache=True, inline="always")
+def _relax(g, seen, parent, k1, k2, node, pos, n, u, v, gv, a, bits, stamp, in_open):
+    """Give v the cost gv through u and key (a, -q(gv), v): push it, or move it up when already in OPEN.
+    Returns OPEN's new size."""
+    seen[v] = stamp
+    g[v] = gv
+    parent[v] = u
+    b = ((-_q(gv)) << bits) | v
+    if in_open:
+        _sift_up(k1, k2, node, pos, pos[v], a, b, v)
+        return n
+    _sift_up(k1, k2, node, pos, n, a, b, v)
+    return n + 1
+
+
+@njit(cache=True)
+def alloc_workspace(cells):
+    """``new_workspace`` inside compiled code (the batch kernels' buffers)."""
+    return (np.empty(cells, dtype=np.float64), np.zeros(cells, dtype=np.int64), np.zeros(cells, dtype=np.int64),
+            np.empty(cells, dtype=np.int64), np.empty(cells, dtype=np.int64), np.empty(cells + 1, dtype=np.int64),
+            np.empty(cells + 1, dtype=np.int64), np.empty(cells + 1, dtype=np.int64))
 
 
 @njit(cache=True)
@@ -131,13 +197,10 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
     gr = t // W
     gc = t % W
     if hmode == 0:
-        h0 = _octile(s // W, s % W, gr, gc)
+        h0 = _base_h(s // W, s % W, gr, gc, diag)
     else:
         h0 = harr[s]
-    g[s] = 0.0
-    seen[s] = stamp
-    parent[s] = -1
-    _sift_up(k1, k2, node, pos, 0, _q(weight * h0), np.int64(s), s)
+    _open_start(g, seen, parent, k1, k2, node, pos, s, _q(weight * h0), stamp)
     n = 1
     generated = 1
     expansions = 0
@@ -147,10 +210,7 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
         gu = g[u]
         if u == t:
             return True, gu, expansions, generated
-        closed[u] = stamp
-        if record and expansions < order.shape[0]:
-            order[expansions] = u
-        expansions += 1
+        expansions = _close(closed, order, record, u, expansions, stamp)
         r = u // W
         c = u - r * W
         for k in range(8):
@@ -171,21 +231,12 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
                 else:
                     in_open = True
             if hmode == 0:
-                hv = _octile(nr, nc, gr, gc)
+                hv = _base_h(nr, nc, gr, gc, diag)
             else:
                 hv = harr[v]
                 if hv == np.inf:
                     continue
-            seen[v] = stamp
-            g[v] = gv
-            parent[v] = u
-            a = _q(gv + weight * hv)
-            b = ((-_q(gv)) << bits) | v
-            if in_open:
-                _sift_up(k1, k2, node, pos, pos[v], a, b, v)
-            else:
-                _sift_up(k1, k2, node, pos, n, a, b, v)
-                n += 1
+            n = _relax(g, seen, parent, k1, k2, node, pos, n, u, v, gv, _q(gv + weight * hv), bits, stamp, in_open)
             generated += 1
     return False, np.inf, expansions, generated
 
@@ -213,32 +264,16 @@ def key_bits(cells: int) -> int:
 
 
 def new_workspace(cells: int):
-    """Buffers for astar_kernel on grids of ``cells`` cells (stamps start at 0 = invalid)."""
-    return (
-        np.empty(cells, dtype=np.float64),
-        np.zeros(cells, dtype=np.int64),
-        np.zeros(cells, dtype=np.int64),
-        np.empty(cells, dtype=np.int64),
-        np.empty(cells, dtype=np.int64),
-        np.empty(cells + 1, dtype=np.int64),
-        np.empty(cells + 1, dtype=np.int64),
-        np.empty(cells + 1, dtype=np.int64),
-    )
+    """Buffers for astar_kernel on grids of ``cells`` cells (stamps start at 0 = invalid): g, seen, closed,
+    parent, pos, k1, k2, node."""
+    return alloc_workspace(cells)
 
 
 @njit(cache=True)
 def astar_batch_kernel(blocked, starts, goals, hmode, harr, weight, diag, reopen, H, W, bits,
                        out_cost, out_exp, out_gen, out_found):
     """Solve N tasks: blocked (M, H*W) with M in {1, N}; harr (K, H*W) with K in {1, N}."""
-    cells = H * W
-    g = np.empty(cells, dtype=np.float64)
-    seen = np.zeros(cells, dtype=np.int64)
-    closed = np.zeros(cells, dtype=np.int64)
-    parent = np.empty(cells, dtype=np.int64)
-    pos = np.empty(cells, dtype=np.int64)
-    k1 = np.empty(cells + 1, dtype=np.int64)
-    k2 = np.empty(cells + 1, dtype=np.int64)
-    node = np.empty(cells + 1, dtype=np.int64)
+    g, seen, closed, parent, pos, k1, k2, node = alloc_workspace(H * W)
     no_order = np.empty(0, dtype=np.int64)
     nm = blocked.shape[0]
     nh = harr.shape[0]
@@ -327,8 +362,9 @@ def dijkstra_batch_kernel(blocked, goals, H, W, diag, out):
 
 
 @njit(cache=True)
-def cf_kernel(blocked, H, W, t, hstar, cf, mask):
-    """cf = min(1, h_oct / h*) at reachable free non-goal cells, 1 at the goal and obstacles, 0 where unreachable.
+def cf_kernel(blocked, H, W, t, hstar, cf, mask, diag):
+    """cf = min(1, h_base / h*) (h_base: octile, Manhattan for move code 3) at reachable free non-goal cells, 1 at
+    the goal and obstacles, 0 where unreachable.
 
     The min: h* >= h_oct exactly, but h* is a float sum along a path and h_oct a closed form, so the ratio can
     exceed 1 by a few ulps (1 + 1.8e-15 seen on 512x512); the target's range is [0, 1] exactly.
@@ -347,4 +383,4 @@ def cf_kernel(blocked, H, W, t, hstar, cf, mask):
         elif h == np.inf:
             cf[i] = 0.0
         else:
-            cf[i] = min(1.0, _octile(i // W, i % W, gr, gc) / h)
+            cf[i] = min(1.0, _base_h(i // W, i % W, gr, gc, diag) / h)

@@ -33,6 +33,7 @@ from upathfinder.core.astar import (
     _workspace,
     astar,
     astar_batch,
+    batch_buffers,
     check_batch,
     check_factor,
     check_heuristic,
@@ -92,7 +93,8 @@ def bounded_astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], h
         start, goal: (row, col) free cells.
         heuristic: float (H, W) guiding values (``inf`` allowed: h_B caps it at bound * h_oct).
         bound: B >= 1.
-        diagonal: the diagonal rule.
+        diagonal: the diagonal rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+            docs/ARCHITECTURE.md, "Diagonal rule").
         record_order: also return the expansion order (``SearchResult.order``), as :func:`astar` does.
 
     Example:
@@ -140,7 +142,8 @@ def focal_search(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], he
         heuristic: float (H, W) guiding values (never prune: ``inf`` only orders a cell last in FOCAL).
         bound: B >= 1.
         key: ``h`` (order FOCAL by the guide) or ``gh`` (by g + the guide).
-        diagonal: the diagonal rule.
+        diagonal: the diagonal rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
+            docs/ARCHITECTURE.md, "Diagonal rule").
 
     Example:
         >>> g = np.zeros((3, 5), bool); g[:2, 2] = True
@@ -186,11 +189,7 @@ def focal_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, heuris
     if harr is None:
         raise InputError("heuristics are required (the guide of the focal search)")
     n, H, W = st.shape[0], g3.shape[1], g3.shape[2]
-    blocked = np.ascontiguousarray(g3).view(np.uint8).reshape(g3.shape[0], H * W)
-    cost = np.empty(n, dtype=np.float64)
-    exp = np.empty(n, dtype=np.int64)
-    gen = np.empty(n, dtype=np.int64)
-    found = np.empty(n, dtype=np.bool_)
+    blocked, (cost, exp, gen, found) = batch_buffers(g3, n)
     if n:
         FK.focal_batch_kernel(blocked, st, go, harr, b, mode, diagonal_code(diagonal), H, W, _key_bits(g3),
                               cost, exp, gen, found)

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 from upathfinder.errors import InputError
 from upathfinder.planners import PlannerSpec
 
-__all__ = ["planner_label", "crossover", "verdict_text", "DEFAULT_BATCH_SIZES", "TABLE_WEIGHTS", "EXPECTED_UPATH",
-           "ABLATION"]
+__all__ = ["planner_label", "expansion_note", "notes_for", "EXPANSION_NOTES", "crossover", "verdict_text",
+           "DEFAULT_BATCH_SIZES", "TABLE_WEIGHTS", "EXPECTED_UPATH", "ABLATION"]
 
 
 DEFAULT_BATCH_SIZES = (1, 5, 10, 50, 100, 500)
@@ -28,6 +29,32 @@ _MOD_LABELS = {"noskip": "no skips", "nomask": "no mask", "gate": "skip gate", "
 
 def _wname(w: float) -> str:
     return str(PlannerSpec("wastar", float(w)))
+
+
+#: What a planner's expansions count where they are not A*'s cell expansions: printed under every table that
+#: shows them, and such a planner is no point on an expansions axis (the WA* frontier, J(lambda)).
+EXPANSION_NOTES = {
+    "jps": "JPS (jump point search) counts jump points expanded, not cells: its expansions ratio does not compare "
+           "with A*'s or any other planner's (its costs and runtime do).",
+    "flowfield": "The flow field's expansions are the cells its backward Dijkstra settled (every cell that reaches "
+                 "the goal; one search per task here, shared by every start of a goal in `plan_many`): work, not "
+                 "guidance, so its expansions ratio is no point on the WA* frontier.",
+}
+
+
+def expansion_note(name: str) -> str | None:
+    """The note for a planner key whose expansions are not cell expansions (``jps``, ``flowfield``), else None.
+
+    Example:
+        >>> expansion_note("jps")[:31], expansion_note("astar")
+        ('JPS (jump point search) counts ', None)
+    """
+    return EXPANSION_NOTES.get(name.partition(":")[0].strip().lower())
+
+
+def notes_for(names: Sequence[str]) -> str:
+    """The expansion notes of these planners, one paragraph each ("" when none applies)."""
+    return "\n\n".join(dict.fromkeys(n for n in map(expansion_note, names) if n))
 
 
 def planner_label(name: str) -> str:
@@ -50,6 +77,10 @@ def planner_label(name: str) -> str:
         return "TransPath"
     if spec.kind == "oracle":
         return "Oracle (h*)"
+    if spec.kind == "jps":
+        return "JPS"
+    if spec.kind == "flowfield":
+        return "Flow field"
     if spec.kind == "upath":
         arg = spec.weights
         if not arg or arg == "upath":
