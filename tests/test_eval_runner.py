@@ -97,3 +97,30 @@ def test_planners_sharing_a_model_share_one_prediction(monkeypatch):
     for name in ["upath", "bounded:1.5", "focal:2", "upath:transpath"]:  # cf = 1 is octile A*: same paths
         assert np.allclose(runs[name].cost, base.cost) and runs[name].found.all()
     assert runs["upath"].predict_s == runs["bounded:1.5"].predict_s == runs["focal:2"].predict_s
+
+
+@pytest.fixture(scope="module")
+def maze_nocut():
+    from upathfinder.suites import build_suite
+
+    return build_suite(["prim_maze", "perlin"], size=32, per_topology=4, seed=5, diagonal="nocut", workers=1,
+                       show_progress=False)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_jps_and_flowfield_run_their_own_search_specs_in_the_pool(maze_nocut, workers):
+    s = maze_nocut
+    assert get_planner("jps").search_spec() == SearchSpec("jps")
+    assert get_planner("flowfield").search_spec() == SearchSpec("descend")
+    # the flow field's field is h*: one Dijkstra per task serves it and the oracle
+    assert get_planner("flowfield").heuristic_key() == get_planner("oracle").heuristic_key()
+    res = evaluate(s, ["astar", "jps", "flowfield", "oracle"], workers=workers, progress=False)
+    base = astar_batch(s.maps, s.starts, s.goals, diagonal=s.diagonal)
+    for name in ("jps", "flowfield", "oracle"):
+        assert np.allclose(res.runs[name].cost, base.cost, rtol=0, atol=1e-9), name
+        assert res.runs[name].found.all(), name
+    # JPS counts jump points: fewer than A*'s cells on mazes and caves; the flow field counts every settled cell
+    assert (res.runs["jps"].expansions <= base.expansions).all()
+    assert (res.runs["jps"].expansions < base.expansions).any()
+    reach = np.isfinite(get_planner("oracle").heuristics(s.maps, s.goals, s.diagonal)).sum(axis=(1, 2))
+    assert np.array_equal(res.runs["flowfield"].expansions, reach)

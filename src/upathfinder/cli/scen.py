@@ -12,16 +12,22 @@ from upathfinder.cli.common import add_diagonal, input_dir, input_file
 
 __all__ = ["register", "run"]
 
+_BLOCK = 64  # tasks per heuristics call: bounds the per-task heuristic maps a learned planner holds
+
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from upathfinder.planners import planner_help
+
     p = sub.add_parser("scen", help="solve a .scen file, compare with its optimal lengths",
-                       description="Solve every row of a Moving AI .scen file with A* and print per-bucket "
-                                   "agreement with the stored optimal lengths (computed under nocut): one "
-                                   "summary line when every bucket agrees, the table of the buckets that do not "
-                                   "otherwise (--table: every bucket). Exit status: 0 when every row agrees, 1 "
-                                   "when any row disagrees (agreement below 100%), 2 on bad input.")
+                       description="Solve every row of a Moving AI .scen file with A* (or --planner) and "
+                                   "print per-bucket agreement with the stored optimal lengths (computed under "
+                                   "nocut): one summary line when every bucket agrees, the table of the buckets "
+                                   "that do not otherwise (--table: every bucket). Exit status: 0 when every row "
+                                   "agrees, 1 when any row disagrees (agreement below 100%), 2 on bad input.")
     p.add_argument("scen", help="Moving AI version 1 .scen file")
     p.add_argument("--map-dir", required=True, help="folder holding the scenario's .map files")
+    p.add_argument("--planner", default="astar",
+                   help=f"{planner_help()} (default astar); any planner, each row's cost compared with the file's")
     p.add_argument("--table", action="store_true", help="print every bucket's line, not only disagreeing ones")
     add_diagonal(p, default="nocut")
     p.set_defaults(func=run)
@@ -30,10 +36,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     input_file(args.scen, "SCEN")
     input_dir(args.map_dir, "--map-dir")
-    from upathfinder.core.astar import astar_batch
     from upathfinder.errors import FormatError
     from upathfinder.io.movingai import read_map, read_scen
+    from upathfinder.planners import get_planner
 
+    planner = get_planner(args.planner)
+    planner.check_rules(args.diagonal)
     rows = read_scen(args.scen)
     if not rows:
         raise FormatError(f"{args.scen}: no scenario rows")
@@ -47,9 +55,7 @@ def run(args: argparse.Namespace) -> int:
         if grid.shape != (group[0].height, group[0].width):
             raise FormatError(f"{args.scen}:{group[0].line}: map {path} is {grid.shape[1]}x{grid.shape[0]}, "
                               f"scenario says {group[0].width}x{group[0].height}")
-        res = astar_batch(grid, np.array([r.start for r in group]), np.array([r.goal for r in group]),
-                          diagonal=args.diagonal)
-        for r, cost in zip(group, res.cost):
+        for r, cost in zip(group, _costs(planner, grid, group, args.diagonal), strict=True):
             # Tolerance: the printed length's rounding (half a unit in its last decimal).
             err = abs(cost - r.optimal_length)
             s = stats[r.bucket]
@@ -68,6 +74,18 @@ def run(args: argparse.Namespace) -> int:
     bad = sum(a < n for n, a, _ in stats.values())
     what = (f"all {len(stats)} buckets agree" if not bad else f"{bad} of {len(stats)} buckets disagree (above)")
     print(f"{total:,} tasks, {agree:,} agree ({100.0 * agree / total:.2f}%): {what}; largest |error| {worst:.2e}, "
-          f"diagonal={args.diagonal}")
+          f"planner {args.planner}, diagonal={args.diagonal}")
     return 0 if agree == total else 1
+
+
+def _costs(planner, grid: np.ndarray, group: list, diagonal: str) -> np.ndarray:
+    """Costs of a scenario's rows on one map, in blocks (a planner's heuristics are one (H, W) map per task)."""
+    starts = np.array([r.start for r in group], dtype=np.int64)
+    goals = np.array([r.goal for r in group], dtype=np.int64)
+    out = np.empty(len(group))
+    for a in range(0, len(group), _BLOCK):
+        st, go = starts[a:a + _BLOCK], goals[a:a + _BLOCK]
+        h = planner.heuristics(np.broadcast_to(grid, (len(st), *grid.shape)), go, diagonal)
+        out[a:a + len(st)] = planner.search_batch(grid, st, go, h, diagonal).cost
+    return out
 

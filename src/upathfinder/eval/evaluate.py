@@ -301,6 +301,11 @@ def run_planners(ev: Evaluator, planners: Sequence[Planner], *, batch_size: int 
         1.0
     """
     s = ev.suite
+    for p in planners:  # a planner that cannot search this suite's move rule fails before any search
+        try:
+            p.check_rules(s.diagonal)
+        except InputError as e:
+            raise InputError(f"planner {p.name!r} on suite {suite_path or s.source or '<memory>'}: {e}") from None
     names = [p.name for p in planners]
     baseline = next((p for p in planners if p.name == "astar" and _is_baseline(p)), None)
     where = suite_path or s.source or "<memory>"

@@ -232,7 +232,9 @@ function newPanel(res) {
   el.querySelector(".name").textContent = res.planner;
   el.querySelector(".found").textContent = res.found ? "yes" : "no path";
   el.querySelector(".cost").textContent = res.found ? res.cost.toFixed(6) : "—";
-  el.querySelector(".expansions").textContent = String(res.expansions);
+  el.querySelector(".expansions").textContent =
+    String(res.expansions) + (res.expansions_of && res.expansions_of !== "cells" ? ` (${res.expansions_of})` : "");
+  el.querySelector(".diagonal").textContent = res.diagonal;
   const time = el.querySelector(".time");
   time.textContent = (res.time_s * 1000).toFixed(res.time_s < 0.01 ? 2 : 1) + " ms";
   // The first search of a planner loads its kernels (and network): shown apart, never in the time.
