@@ -7,36 +7,18 @@ import math
 import numpy as np
 import pytest
 import torch
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra as sp_dijkstra
 
+from reference import MOVES, scipy_dijkstra
 from upathfinder.dataset import LabelledDataset, make_input
 from upathfinder.nn.train import TrainConfig, train
 from upathfinder.nn.validate import INV_CF_FLOOR, cf_loss, successor_rank_loss
 
 torch.set_num_threads(1)
-MOVES = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
-
-
-def _hstar_scipy(grid: np.ndarray, goal) -> np.ndarray:
-    """h* under the labels' squeeze rule (a diagonal needs only its target free), by scipy."""
-    h, w = grid.shape
-    rows, cols, vals = [], [], []
-    for r in range(h):
-        for c in range(w):
-            if grid[r, c]:
-                continue
-            for dr, dc in MOVES:
-                rr, cc = r + dr, c + dc
-                if 0 <= rr < h and 0 <= cc < w and not grid[rr, cc]:
-                    rows.append(r * w + c), cols.append(rr * w + cc), vals.append(math.hypot(dr, dc))
-    m = csr_matrix((vals, (rows, cols)), shape=(h * w, h * w))
-    return sp_dijkstra(m, indices=goal[0] * w + goal[1]).reshape(h, w)
 
 
 def _reference(grid, goal, cf_pred, margin=0.5) -> float:
     """The documented formula, cell by cell: mean over (cell, non-optimal successor) of relu(m G* - G)^2."""
-    hs = _hstar_scipy(grid, goal)
+    hs = scipy_dijkstra(grid, goal, "squeeze")
     h, w = grid.shape
 
     def hoct(r, c):
