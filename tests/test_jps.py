@@ -119,7 +119,7 @@ def test_cli_plan_scen_and_eval_with_jps(tmp_path, capsys):
     assert main(["scen", str(upathfinder.example_scen()), "--map-dir", str(Path(m).parent),
                  "--planner", "jps"]) == 0
     out = capsys.readouterr().out
-    assert "1,280 tasks, 1,280 agree (100.00%): all 128 buckets agree" in out and "planner jps, diagonal=nocut" in out
+    assert "1,280 tasks, 1,280 agree (100.00%): all 128 buckets agree" in out and "planner jps, diagonal nocut" in out
     save_suite(wall_suite(), tmp_path / "sq.npz")
     assert main(["eval", "--suite", str(tmp_path / "sq.npz"), "--planner", "jps", "--workers", "1",
                  "--no-progress"]) == 2

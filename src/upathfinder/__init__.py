@@ -14,7 +14,7 @@ Example:
 from upathfinder.core.astar import BatchResult, astar, astar_batch
 from upathfinder.core.dijkstra import correction_factor, dijkstra, dijkstra_batch, learned_heuristic
 from upathfinder.core.flowfield import descend, flow_field
-from upathfinder.core.grid import Diagonal, octile
+from upathfinder.core.grid import Diagonal, Moves, octile
 from upathfinder.core.jps import jps, jps_batch
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import FormatError, InputError, UPathError, WeightsError
@@ -38,6 +38,7 @@ __all__ = [
     "FormatError",
     "HeuristicPlanner",
     "InputError",
+    "Moves",
     "Planner",
     "Scenario",
     "SearchResult",

@@ -24,7 +24,7 @@ from upathfinder.core.astar import BatchResult, astar, astar_batch, check_heuris
 from upathfinder.core.dijkstra import dijkstra_batch, learned_heuristic
 from upathfinder.core.flowfield import descend, descend_batch
 from upathfinder.core.focal import bounded_astar, bounded_batch, check_bound, focal_batch, focal_search
-from upathfinder.core.grid import Diagonal, check_cell, check_connectivity, check_grid, octile_batch
+from upathfinder.core.grid import Diagonal, Moves, check_cell, check_grid, octile_batch
 from upathfinder.core.jps import check_jps, jps, jps_batch
 from upathfinder.core.result import SearchResult
 from upathfinder.devices import check_device
@@ -57,8 +57,11 @@ class SearchSpec:
 
     Example:
         >>> g = np.zeros((1, 4, 4), bool)
-        >>> SearchSpec("astar").run(g, np.array([[0, 0]]), np.array([[3, 3]]), None, "squeeze").expansions.tolist()
+        >>> s, t = np.array([[0, 0]]), np.array([[3, 3]])
+        >>> SearchSpec("astar").run(g, s, t, None, Moves()).expansions.tolist()
         [3]
+        >>> SearchSpec("astar").run(g, s, t, None, Moves(connectivity=4)).cost.tolist()
+        [6.0]
     """
 
     kind: str = "astar"
@@ -68,23 +71,25 @@ class SearchSpec:
     planner: Planner | None = field(default=None, compare=False)
 
     def run(self, grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, heuristics: np.ndarray | None,
-            diagonal: Diagonal | str) -> BatchResult:
-        """Search N tasks (heuristics from the planner's heuristic phase; None = octile)."""
+            moves: Moves | Diagonal | str) -> BatchResult:
+        """Search N tasks under the move rule ``moves`` (heuristics from the planner's heuristic phase; None = the
+        built-in octile / Manhattan)."""
+        moves = Moves.of(moves)
         if self.kind == "astar":
-            return astar_batch(grids, starts, goals, heuristics=heuristics, weight=self.weight, diagonal=diagonal)
+            return astar_batch(grids, starts, goals, heuristics=heuristics, weight=self.weight, diagonal=moves)
         if self.kind == "bounded":
-            return bounded_batch(grids, starts, goals, heuristics, bound=self.bound, diagonal=diagonal)
+            return bounded_batch(grids, starts, goals, heuristics, bound=self.bound, diagonal=moves)
         if self.kind == "focal":
-            return focal_batch(grids, starts, goals, heuristics, bound=self.bound, key=self.key, diagonal=diagonal)
+            return focal_batch(grids, starts, goals, heuristics, bound=self.bound, key=self.key, diagonal=moves)
         if self.kind == "jps":
-            return jps_batch(grids, starts, goals, diagonal=diagonal)
+            return jps_batch(grids, starts, goals, diagonal=moves)
         if self.kind == "descend":
-            fields = dijkstra_batch(grids, goals, diagonal) if heuristics is None else heuristics
-            return descend_batch(grids, fields, starts, goals, diagonal)
+            fields = dijkstra_batch(grids, goals, moves) if heuristics is None else heuristics
+            return descend_batch(grids, fields, starts, goals, moves)
         if self.kind == "planner":
-            return self.planner.search_batch(grids, starts, goals, heuristics, diagonal)
+            return self.planner.search_batch(grids, starts, goals, heuristics, moves)
         if self.kind == "solve":
-            return self.planner.solve_batch(grids, starts, goals, diagonal)
+            return self.planner.solve_batch(grids, starts, goals, moves)
         raise InputError(f"unknown search kind {self.kind!r} (expected astar, bounded, focal, jps, descend, planner, "
                          "solve)")
 
@@ -106,11 +111,12 @@ class Planner:
 
     #: What ``SearchResult.expansions`` counts for this planner (``cells``; JPS: ``jump points``).
     expands: ClassVar[str] = "cells"
-    #: Grid connectivities the planner searches (4: ``astar`` / ``wastar:W`` only, through the core ``astar``).
+    #: Grid connectivities the planner searches (4 too: ``astar``, ``wastar:W``, ``oracle``, ``flowfield``).
     connectivities: ClassVar[tuple[int, ...]] = (8,)
 
-    def check_rules(self, diagonal: Diagonal | str, connectivity: int = 8) -> None:
-        """Refuse a move rule this planner cannot search (one line), before any work.
+    def check_rules(self, diagonal: Moves | Diagonal | str, connectivity: int | None = None) -> None:
+        """Refuse a move rule (a :class:`~upathfinder.core.grid.Moves`, or a diagonal rule and a connectivity)
+        this planner cannot search, with one line, before any work.
 
         Example:
             >>> get_planner("upath").check_rules("squeeze", 4)  # doctest: +ELLIPSIS
@@ -118,32 +124,34 @@ class Planner:
             ...
             upathfinder.errors.InputError: planner 'upath' searches 8-connected grids only (its network ...
         """
-        Diagonal.parse(diagonal)
-        if check_connectivity(connectivity) not in self.connectivities:
+        moves = Moves.of(diagonal, connectivity)
+        if moves.connectivity not in self.connectivities:
             why = " (its network models 8-connected costs)" if self.learned else ""
             raise InputError(f"planner {self.name!r} searches 8-connected grids only{why}; connectivity 4 is for "
-                             "astar and wastar:W")
+                             "astar, wastar:W, oracle and flowfield")
 
-    def heuristics(self, grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | str,
+    def heuristics(self, grids: np.ndarray, goals: np.ndarray, moves: Moves | Diagonal | str,
                    batch_size: int = 32) -> np.ndarray | None:
-        """Per-task heuristic maps (N, H, W) for these tasks, or None for the built-in octile."""
+        """Per-task heuristic maps (N, H, W) for these tasks under the move rule ``moves``, or None for the
+        built-in octile (Manhattan on a 4-connected grid)."""
         return None
 
     def solve_batch(self, grids: np.ndarray, starts: np.ndarray, goals: np.ndarray,
-                    diagonal: Diagonal | str = Diagonal.SQUEEZE, heuristics: np.ndarray | None = None,
+                    moves: Moves | Diagonal | str = Diagonal.SQUEEZE, heuristics: np.ndarray | None = None,
                     batch_size: int = 32) -> BatchResult:
         """Solve N tasks; ``heuristics`` may be passed when already computed (so timing can split them).
-        ``diagonal``: the move rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
-        docs/ARCHITECTURE.md, "Diagonal rule")."""
+        ``moves``: the move rule, a :class:`~upathfinder.core.grid.Moves` or a diagonal rule name (default
+        ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule")."""
+        self.check_rules(moves)
         if heuristics is None:
-            heuristics = self.heuristics(grids, goals, diagonal, batch_size)
-        return self.search_batch(grids, starts, goals, heuristics, diagonal)
+            heuristics = self.heuristics(grids, goals, moves, batch_size)
+        return self.search_batch(grids, starts, goals, heuristics, moves)
 
     def search_batch(self, grids: np.ndarray, starts: np.ndarray, goals: np.ndarray,
-                     heuristics: np.ndarray | None, diagonal: Diagonal | str) -> BatchResult:
+                     heuristics: np.ndarray | None, moves: Moves | Diagonal | str) -> BatchResult:
         """The search phase alone, on heuristics from :meth:`heuristics` (the core search of :meth:`kernel`:
         A* with this planner's weight, bounded A* or focal search)."""
-        return self.kernel().run(grids, starts, goals, heuristics, diagonal)
+        return self.kernel().run(grids, starts, goals, heuristics, moves)
 
     def kernel(self) -> SearchSpec:
         """The core search this class runs in :meth:`search_batch` (A* with ``weight``)."""
@@ -174,40 +182,44 @@ class Planner:
         return ("object", id(self))
 
     def search(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int], heuristic: np.ndarray | None,
-               diagonal: Diagonal | str, record_order: bool = False) -> SearchResult:
+               diagonal: Moves | Diagonal | str, record_order: bool = False) -> SearchResult:
         """One search with a heuristic map from :meth:`heuristics` (full result: path, closed set; the expansion
         order on request)."""
         return astar(grid, start, goal, heuristic=heuristic, weight=self.weight, diagonal=diagonal,
                      record_order=record_order)
 
     def prepare(self, grid: np.ndarray, goal: Sequence[int],
-                diagonal: Diagonal | str = Diagonal.SQUEEZE) -> PreparedGoal:
-        """Compute the heuristic of one (map, goal) once, for any number of starts; ``diagonal``: the move rule
-        (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
+                diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE) -> PreparedGoal:
+        """Compute the heuristic of one (map, goal) once, for any number of starts; ``diagonal``: the move rule, a
+        :class:`~upathfinder.core.grid.Moves` or a diagonal rule name (default ``squeeze``, the API's rule; Moving
+        AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
 
         Example:
             >>> g = np.zeros((8, 8), bool)
             >>> pg = get_planner("astar").prepare(g, (7, 7))
             >>> [pg.plan(s).expansions for s in [(0, 0), (7, 0)]]
             [7, 7]
+            >>> get_planner("astar").prepare(g, (7, 7), Moves(connectivity=4)).plan((0, 0)).cost
+            14.0
         """
-        self.check_rules(diagonal)
+        moves = Moves.of(diagonal)
+        self.check_rules(moves)
         grid = check_grid(grid)
         t = check_cell(grid, goal, "goal")
-        h = self.heuristics(grid[None], np.array([t], dtype=np.int64), diagonal, 1)
-        return PreparedGoal(self, grid, t, Diagonal.parse(diagonal), None if h is None else h[0])
+        h = self.heuristics(grid[None], np.array([t], dtype=np.int64), moves, 1)
+        return PreparedGoal(self, grid, t, moves, None if h is None else h[0])
 
     def plan(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
-             diagonal: Diagonal | str = Diagonal.SQUEEZE, record_order: bool = False) -> SearchResult:
+             diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, record_order: bool = False) -> SearchResult:
         """Solve one task and return the full result (path, closed set; the expansion order on request);
-        ``diagonal``: the move rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
-        docs/ARCHITECTURE.md, "Diagonal rule")."""
+        ``diagonal``: the move rule, a :class:`~upathfinder.core.grid.Moves` or a diagonal rule name (default
+        ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule")."""
         grid = check_grid(grid)
         check_cell(grid, start, "start")  # before the heuristic: a bad start must not cost a network call
         return self.prepare(grid, goal, diagonal).plan(start, record_order=record_order)
 
     def plan_timed(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
-                   diagonal: Diagonal | str = Diagonal.SQUEEZE) -> tuple[SearchResult, float, float]:
+                   diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE) -> tuple[SearchResult, float, float]:
         """``plan`` plus its two phases' wall times: ``(result, predict_s, search_s)``; ``diagonal`` as for
         ``plan`` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
 
@@ -223,6 +235,7 @@ class Planner:
         """
         grid = check_grid(grid)
         check_cell(grid, start, "start")  # before the heuristic: a bad start must not cost a network call
+        self.check_rules(diagonal)  # before the warm-up: a refused rule must not cost a model load
         self.warm_up(diagonal)
         t0 = time.perf_counter()
         prepared = self.prepare(grid, goal, diagonal)
@@ -230,7 +243,7 @@ class Planner:
         r = prepared.plan(start)
         return r, t1 - t0, time.perf_counter() - t1
 
-    def warm_up(self, diagonal: Diagonal | str = Diagonal.SQUEEZE) -> float:
+    def warm_up(self, diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE) -> float:
         """Do, untimed, what a first call would otherwise pay inside its timings; return the seconds it took.
 
         Loads the weights (learned planners), builds the inference backend and loads the compiled search
@@ -255,7 +268,7 @@ class Planner:
         self._warm = True
         return time.perf_counter() - t0
 
-    def _warm_heuristic(self, grid: np.ndarray, goal: tuple[int, int], diagonal: Diagonal | str):
+    def _warm_heuristic(self, grid: np.ndarray, goal: tuple[int, int], diagonal: Moves | Diagonal | str):
         """The heuristic :meth:`warm_up` searches with: this planner's own (the network's, h*'s)."""
         return self.prepare(grid, goal, diagonal).heuristic
 
@@ -276,7 +289,7 @@ class Planner:
         return ()
 
     def plan_many(self, grid: np.ndarray, goal: Sequence[int], starts: Sequence[Sequence[int]],
-                  diagonal: Diagonal | str = Diagonal.SQUEEZE) -> list[SearchResult]:
+                  diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE) -> list[SearchResult]:
         """Solve many starts to one goal with one heuristic computation (one network call); ``diagonal``: the
         move rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal
         rule").
@@ -300,12 +313,12 @@ class PreparedGoal:
     planner: Planner
     grid: np.ndarray = field(repr=False)
     goal: tuple[int, int]
-    diagonal: Diagonal
+    moves: Moves
     heuristic: np.ndarray | None = field(repr=False)
 
     def plan(self, start: Sequence[int], record_order: bool = False) -> SearchResult:
         """Solve from ``start`` to the prepared goal (no heuristic computation)."""
-        return self.planner.search(self.grid, start, self.goal, self.heuristic, self.diagonal,
+        return self.planner.search(self.grid, start, self.goal, self.heuristic, self.moves,
                                    record_order=record_order)
 
 
@@ -330,14 +343,14 @@ class JPSPlanner(Planner):
 
     expands: ClassVar[str] = "jump points"
 
-    def check_rules(self, diagonal, connectivity=8):
+    def check_rules(self, diagonal, connectivity=None):
         check_jps(diagonal)
         super().check_rules(diagonal, connectivity)
 
     def kernel(self) -> SearchSpec:
         return SearchSpec("jps")
 
-    def warm_up(self, diagonal: Diagonal | str = Diagonal.NOCUT) -> float:
+    def warm_up(self, diagonal: Moves | Diagonal | str = Diagonal.NOCUT) -> float:
         return super().warm_up(Diagonal.NOCUT)  # its one rule, whatever the caller plans with
 
     def search(self, grid, start, goal, heuristic, diagonal, record_order=False):
@@ -348,8 +361,10 @@ class JPSPlanner(Planner):
 class OraclePlanner(Planner):
     """A* guided by the exact h*: the lower limit of expansions for this tie rule."""
 
-    def heuristics(self, grids, goals, diagonal, batch_size=32):
-        return dijkstra_batch(grids, goals, diagonal)
+    connectivities: ClassVar[tuple[int, ...]] = (4, 8)
+
+    def heuristics(self, grids, goals, moves, batch_size=32):
+        return dijkstra_batch(grids, goals, moves)
 
     def heuristic_key(self):
         own = type(self).heuristics is OraclePlanner.heuristics and self.search_spec().kind != "solve"
@@ -426,7 +441,7 @@ class HeuristicPlanner(Planner):
 
     def heuristics(self, grids, goals, diagonal, batch_size=32):
         if self.fn is not None:
-            return np.asarray(self.fn(grids, goals, str(Diagonal.parse(diagonal).value)), dtype=np.float64)
+            return np.asarray(self.fn(grids, goals, Moves.of(diagonal).diagonal.value), dtype=np.float64)
         grids3 = grids if grids.ndim == 3 else grids[None]
         n, hw = grids3.shape[0], grids3.shape[1:]
         h = self.heuristic

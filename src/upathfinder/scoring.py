@@ -28,6 +28,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from upathfinder.core.grid import Moves
 from upathfinder.tasks import OCTILE_MARGIN
 
 __all__ = ["OPTIMAL_RTOL", "KEEP_SLACK", "METRIC_KEYS", "PLAN_KEYS", "FRONTIER_WEIGHTS", "octile_start", "keep_mask",
@@ -59,15 +60,16 @@ def octile_start(starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
 
 
 def keep_mask(starts: np.ndarray, goals: np.ndarray, base_cost: np.ndarray,
-              base_found: np.ndarray) -> np.ndarray:
-    """Tasks that enter the metrics: A* found a path, start != goal, A* cost >= 1.05 h_oct(start).
+              base_found: np.ndarray, moves: Moves | None = None) -> np.ndarray:
+    """Tasks that enter the metrics: A* found a path, start != goal, A* cost >= 1.05 h_oct(start) (on a
+    4-connected ``moves`` the Manhattan distance, the built-in heuristic there; None = 8-connected).
 
     Example:
         >>> keep_mask(np.array([[0, 0], [0, 0], [1, 1]]), np.array([[0, 3], [0, 3], [1, 1]]),
         ...           np.array([3.0, 4.0, 0.0]), np.array([True, True, True])).tolist()
         [False, True, False]
     """
-    h = octile_start(starts, goals)
+    h = octile_start(starts, goals) if moves is None else moves.distance(starts, goals)
     cost = np.asarray(base_cost, dtype=np.float64)
     nontrivial = np.any(np.asarray(starts) != np.asarray(goals), axis=1)
     return np.asarray(base_found, bool) & nontrivial & (cost >= OCTILE_MARGIN * h * (1.0 - KEEP_SLACK))

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from upathfinder.core.grid import Diagonal
+from upathfinder.core.grid import Diagonal, Moves
 from upathfinder.errors import InputError
 from upathfinder.io.suite import Suite, load_suite, save_suite
 from upathfinder.maps.registry import GENERATOR_VERSION, generate, parse_names
@@ -37,8 +37,8 @@ NAMED_SUITES: dict[str, dict[str, object]] = {
 _CHUNK = 50  # tasks per worker job: big enough to amortise pickling, small enough for a smooth bar
 
 
-def _chunk(name: str, size: int, seed: int, diagonal: str, max_tries: int, lo: int, hi: int):
-    tasks = [make_task(name, size, seed, i, diagonal=diagonal, max_tries=max_tries) for i in range(lo, hi)]
+def _chunk(name: str, size: int, seed: int, moves: Moves, max_tries: int, lo: int, hi: int):
+    tasks = [make_task(name, size, seed, i, diagonal=moves, max_tries=max_tries) for i in range(lo, hi)]
     maps = np.stack([t.grid for t in tasks])
     starts = np.array([t.start for t in tasks], dtype=np.int64)
     goals = np.array([t.goal for t in tasks], dtype=np.int64)
@@ -47,7 +47,7 @@ def _chunk(name: str, size: int, seed: int, diagonal: str, max_tries: int, lo: i
 
 
 def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_topology: int = 2000,
-                seed: int = 0, diagonal: Diagonal | str = Diagonal.SQUEEZE, workers: int = 1,
+                seed: int = 0, diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, workers: int = 1,
                 max_tries: int = DEFAULT_MAX_TRIES, show_progress: bool = True) -> Suite:
     """Draw ``per_topology`` tasks of each topology and return them as a :class:`Suite`.
 
@@ -56,8 +56,9 @@ def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_top
         size: map side (64 or 128 for UPF; any size the generators accept).
         per_topology: tasks per topology.
         seed: build seed (non-negative).
-        diagonal: the diagonal rule of h* and of the stored optimal costs (default ``squeeze``, the API's rule; Moving
-            AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
+        diagonal: the move rule of h* and of the stored optimal costs, a :class:`~upathfinder.core.grid.Moves` (a
+            4-connected suite records its connectivity) or a diagonal rule name (default ``squeeze``, the API's rule;
+            Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
         workers: worker processes (1 = in this process). The result does not depend on it.
         max_tries: map draws per task before failing with an error that names the generator.
         show_progress: draw a progress bar on stderr.
@@ -66,9 +67,11 @@ def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_top
         >>> s = build_suite("perlin,tmp", size=64, per_topology=3, show_progress=False)
         >>> len(s), s.topologies
         (6, ('perlin', 'tmp'))
+        >>> str(build_suite("tmp", per_topology=1, diagonal=Moves(connectivity=4), show_progress=False).moves)
+        '4-connected'
     """
     names = parse_names(topologies)
-    diag = Diagonal.parse(diagonal).value
+    moves = Moves.of(diagonal)
     if isinstance(size, bool) or not isinstance(size, int | np.integer) or size < 8:
         raise InputError(f"size must be an integer >= 8, got {size!r}")
     if isinstance(per_topology, bool) or not isinstance(per_topology, int | np.integer) or per_topology < 1:
@@ -87,7 +90,7 @@ def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_top
         # One throw-away map per topology: a size a generator cannot make (odd, not a multiple of 32, ...)
         # fails now, not after the topologies before it were built.
         generate(name, int(size), np.random.default_rng(0))
-    jobs = [(name, int(size), int(seed), diag, int(max_tries), lo, min(lo + _CHUNK, per_topology))
+    jobs = [(name, int(size), int(seed), moves, int(max_tries), lo, min(lo + _CHUNK, per_topology))
             for name in names for lo in range(0, per_topology, _CHUNK)]
     total = len(names) * per_topology
     results = []
@@ -122,7 +125,8 @@ def build_suite(topologies: str | Sequence[str] = "upf", size: int = 64, per_top
     cost = np.concatenate([r[3] for r in results])
     width = max(len(n) for n in names)
     topology = np.array([job[0] for job in jobs for _ in range(job[5], job[6])], dtype=f"<U{width}")
-    return Suite(maps, starts, goals, topology, cost, diag, int(seed), GENERATOR_VERSION)
+    return Suite(maps, starts, goals, topology, cost, moves.diagonal.value, int(seed), GENERATOR_VERSION,
+                 moves.connectivity)
 
 
 def _physical_memory() -> int | None:

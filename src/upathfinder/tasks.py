@@ -4,20 +4,20 @@ Rule, for one map: the goal is uniform over the free cells; h* = Dijkstra from t
 over the cells whose h* is finite and at or above the 70th percentile (``numpy.percentile``, linear
 interpolation) of all finite h* values (the goal's 0 included). The task is rejected when the sum of the
 finite h* values is below ``H_min = 553 * (H * W) / 64**2`` (553 at 64x64, 2212 at 128x128) or when
-``h*(start) < 1.05 * h_oct(start)`` (too easy for the octile heuristic). A rejected task is redrawn from a new
-map and a new goal. Task ``i`` of a topology depends only on ``(seed, topology, i)``.
+``h*(start) < 1.05 * h_oct(start)`` (too easy for the octile heuristic; on a 4-connected grid the Manhattan
+distance, its built-in heuristic, takes h_oct's place). A rejected task is redrawn from a new map and a new goal.
+Task ``i`` of a topology depends only on ``(seed, topology, i)``.
 """
 
 from __future__ import annotations
 
-import math
 import zlib
 from dataclasses import dataclass
 
 import numpy as np
 
 from upathfinder.core.dijkstra import dijkstra
-from upathfinder.core.grid import Diagonal
+from upathfinder.core.grid import Diagonal, Moves
 from upathfinder.errors import InputError
 from upathfinder.maps.registry import get_generator
 
@@ -29,7 +29,6 @@ START_PERCENTILE = 70.0
 OCTILE_MARGIN = 1.05
 #: Map draws per task before giving up; the worst UPF topology needs about 2.3 on average (max ~11 in 200).
 DEFAULT_MAX_TRIES = 200
-_SQRT2 = math.sqrt(2.0)
 
 
 @dataclass(frozen=True)
@@ -40,7 +39,7 @@ class Task:
         grid: bool (H, W), True = obstacle.
         start: (row, col).
         goal: (row, col).
-        cost: optimal cost under the diagonal rule the task was drawn with.
+        cost: optimal cost under the move rule the task was drawn with.
         tries: map draws it took (1 = the first map was accepted).
     """
 
@@ -83,11 +82,11 @@ def start_candidates(hstar: np.ndarray, goal: int) -> np.ndarray:
 
 
 def sample_task(grid: np.ndarray, rng: np.random.Generator, *,
-                diagonal: Diagonal | str = Diagonal.SQUEEZE) -> Task | None:
+                diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE) -> Task | None:
     """Draw goal and start on one map by the UPF rule; ``None`` when the map/goal pair is rejected.
 
-    ``diagonal``: the rule of h* and the task's cost (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
-    docs/ARCHITECTURE.md, "Diagonal rule").
+    ``diagonal``: the move rule of h* and the task's cost, a :class:`~upathfinder.core.grid.Moves` or a diagonal
+    rule name (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
 
     Example:
         >>> g = np.zeros((64, 64), dtype=bool); g[8:56, 30:34] = True
@@ -102,7 +101,8 @@ def sample_task(grid: np.ndarray, rng: np.random.Generator, *,
     w = grid.shape[1]
     g = int(free[rng.integers(free.size)])
     goal = (g // w, g % w)
-    hstar = dijkstra(grid, goal, diagonal).ravel()
+    moves = Moves.of(diagonal)
+    hstar = dijkstra(grid, goal, moves).ravel()
     if hstar[np.isfinite(hstar)].sum() < h_min(grid.shape):
         return None
     candidates = start_candidates(hstar, g)
@@ -110,10 +110,9 @@ def sample_task(grid: np.ndarray, rng: np.random.Generator, *,
         return None
     s = int(candidates[rng.integers(candidates.size)])
     start = (s // w, s % w)
-    dr, dc = abs(start[0] - goal[0]), abs(start[1] - goal[1])
-    h_oct = _SQRT2 * min(dr, dc) + abs(dr - dc)
+    h_base = float(moves.distance(np.array([start]), np.array([goal]))[0])  # octile (Manhattan if 4-connected)
     cost = float(hstar[s])
-    if cost < OCTILE_MARGIN * h_oct:
+    if cost < OCTILE_MARGIN * h_base:
         return None
     return Task(grid, start, goal, cost)
 
@@ -136,7 +135,7 @@ def task_rng(seed: int, topology: str, index: int) -> np.random.Generator:
 
 
 def make_task(generator_name: str, size: int, seed: int, index: int, *,
-              diagonal: Diagonal | str = Diagonal.SQUEEZE, max_tries: int = DEFAULT_MAX_TRIES) -> Task:
+              diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, max_tries: int = DEFAULT_MAX_TRIES) -> Task:
     """Task ``index`` of a generator: draw maps from ``task_rng(seed, name, index)`` until one is accepted;
     ``diagonal`` as for :func:`sample_task` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
     docs/ARCHITECTURE.md, "Diagonal rule").
@@ -150,7 +149,7 @@ def make_task(generator_name: str, size: int, seed: int, index: int, *,
         ((64, 64), False, False)
     """
     fn = get_generator(generator_name)
-    Diagonal.parse(diagonal)
+    diagonal = Moves.of(diagonal)
     if max_tries < 1:
         raise InputError(f"max_tries must be >= 1, got {max_tries}")
     rng = task_rng(seed, generator_name, index)
@@ -164,7 +163,7 @@ def make_task(generator_name: str, size: int, seed: int, index: int, *,
 
 
 def sample_tasks(generator_name: str, size: int, n: int, seed: int,
-                 diagonal: Diagonal | str = Diagonal.SQUEEZE, max_tries: int = DEFAULT_MAX_TRIES,
+                 diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, max_tries: int = DEFAULT_MAX_TRIES,
                  start_index: int = 0) -> list[Task]:
     """Tasks ``start_index .. start_index + n - 1`` of a generator (each a function of seed, name, index);
     ``diagonal`` as for :func:`sample_task` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:

@@ -13,11 +13,12 @@ import os
 import tempfile
 from pathlib import Path
 
-from upathfinder.core.grid import Diagonal
+from upathfinder.core.grid import Diagonal, Moves
 from upathfinder.errors import InputError
 
-__all__ = ["cell", "add_diagonal", "add_backend", "add_threads", "apply_threads", "BACKEND_CHOICES", "output_file",
-           "output_dir", "input_file", "input_dir", "suite_arg", "at_least", "describe_os_error"]
+__all__ = ["cell", "add_diagonal", "add_connectivity", "moves_of", "add_backend", "add_threads", "apply_threads",
+           "BACKEND_CHOICES", "output_file", "output_dir", "input_file", "input_dir", "suite_arg", "at_least",
+           "describe_os_error"]
 
 # Same names as upathfinder.nn.backends.BACKENDS (a test checks): spelled out here because importing nn loads
 # torch, and `upathfinder --help` must stay instant.
@@ -37,13 +38,34 @@ def cell(text: str) -> tuple[int, int]:
     return int(parts[0]), int(parts[1])
 
 
-def add_diagonal(p: argparse.ArgumentParser, default: str | None = "squeeze") -> None:
+def add_diagonal(p: argparse.ArgumentParser, default: str | None = "squeeze", said: str | None = None) -> None:
     """Add the ``--diagonal`` option (the move rule) to a parser; ``default=None`` leaves it None when not given,
-    for commands that take the rule from their input (a ``.map`` file: Moving AI's ``nocut``)."""
-    said = "the Moving AI format's own rule, nocut" if default is None else default
+    for commands that take the rule from their input (a ``.map`` file: Moving AI's ``nocut``; ``said`` names
+    another source, such as a suite's stored rule, in the help)."""
+    said = said or ("the Moving AI format's own rule, nocut" if default is None else default)
     p.add_argument("--diagonal", choices=[d.value for d in Diagonal], default=default,
                    help=f"diagonal move rule (default {said}): squeeze = target free; cut = one side free; "
                         "nocut = both sides free (Moving AI)")
+
+
+def add_connectivity(p: argparse.ArgumentParser, default: int | None = 8, what: str = "") -> None:
+    """Add the ``--connectivity`` option (4 or 8) to a parser; ``default=None`` takes it from the input (a suite's
+    stored rule); ``what`` says which planners search 4-connected grids, for the help."""
+    said = "the suite's" if default is None else str(default)
+    p.add_argument("--connectivity", type=int, choices=(4, 8), default=default,
+                   help=f"grid connectivity (default {said}): 8, or 4 = straight moves only (the diagonal rule "
+                        f"does not apply; Manhattan heuristic){what}")
+
+
+def moves_of(args: argparse.Namespace, diagonal: str | None = None) -> Moves:
+    """The move rule of a command's ``--diagonal`` / ``--connectivity`` (``diagonal``: the rule when
+    ``--diagonal`` was not given, for commands whose input has its own).
+
+    Example:
+        >>> str(moves_of(argparse.Namespace(diagonal=None, connectivity=8), "nocut"))
+        'diagonal nocut'
+    """
+    return Moves(args.diagonal or diagonal or Diagonal.SQUEEZE, args.connectivity)
 
 
 def _nonempty(path: str | os.PathLike | None, option: str) -> Path:

@@ -5,7 +5,9 @@ Search runs in ``--workers`` processes (default: every core); the network runs h
 Every planner runs on every task, but the metrics keep only the tasks where A* found a path, start != goal
 and the A* cost is at least 1.05 x the octile distance (the UPF task rule; the others are too easy to tell
 planners apart); the table header gives the counts (N tasks, K kept, D dropped). A full named suite is
-20,000 (upf64) tasks: use --per-topology N for a quick look.
+20,000 (upf64) tasks: use --per-topology N for a quick look. The search uses the move rule the suite stores
+(its diagonal rule and connectivity); --diagonal / --connectivity only assert it: a suite built under another
+rule is refused.
 
 Example:
     upathfinder eval --suite upf64 --planner astar --planner wastar:2 --planner upath --json out.json
@@ -15,7 +17,7 @@ from __future__ import annotations
 
 import argparse
 
-from upathfinder.cli.common import add_backend
+from upathfinder.cli.common import add_backend, add_connectivity, add_diagonal
 
 __all__ = ["register", "run"]
 
@@ -38,6 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", metavar="OUT.json", help="write the results as JSON (ratios as fractions)")
     p.add_argument("--markdown", metavar="OUT.md", help="write the tables as Markdown")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_diagonal(p, default=None, said="the suite's")
+    add_connectivity(p, default=None)
     p.set_defaults(func=run)
 
 
@@ -53,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
 
     result = evaluate(args.suite, args.planners or ["astar"], batch_size=args.batch_size, workers=args.workers,
                       device=args.device, progress=not args.no_progress, per_topology=args.per_topology,
-                      fast=args.fast, backend=args.backend)
+                      fast=args.fast, backend=args.backend, diagonal=args.diagonal, connectivity=args.connectivity)
     print(result.table(per_topology=True))
     if args.json:
         result.write_json(args.json)

@@ -7,7 +7,7 @@ import json
 import os
 import sys
 
-from upathfinder.cli.common import add_backend, add_diagonal, cell, input_file, output_file
+from upathfinder.cli.common import add_backend, add_connectivity, add_diagonal, cell, input_file, moves_of, output_file
 
 __all__ = ["register", "run", "read_starts"]
 
@@ -27,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "compile_s. With --starts, every start of the file is solved to the goal "
                                    "with one heuristic computation (--json: a list). The diagonal "
                                    "rule is Moving AI's (nocut, the format's own) unless --diagonal says "
-                                   "otherwise; every output names it (--json: keys diagonal, connectivity).")
+                                   "otherwise; every output names it (--json: keys diagonal, connectivity; "
+                                   "diagonal is null when 4-connected).")
     p.add_argument("map", help="Moving AI .map file")
     starts = p.add_mutually_exclusive_group(required=True)
     starts.add_argument("--start", type=cell, help="start cell ROW,COL")
@@ -37,9 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--planner", default="astar",
                    help=f"{planner_help()} (default astar); W, B >= 1, WEIGHTS = a shipped name or a .safetensors path")
     add_diagonal(p, default=None)
-    p.add_argument("--connectivity", type=int, choices=(4, 8), default=8,
-                   help="8 (default) or 4: straight moves only (the diagonal rule does not apply; Manhattan "
-                        "heuristic); 4 is for astar and wastar:W")
+    add_connectivity(p, what="; 4 is for astar, wastar:W, oracle and flowfield")
     p.add_argument("--json", action="store_true", help="print JSON to stdout (a list with --starts)")
     p.add_argument("--png", help="write a picture (with --start): expanded cells (magenta), path (green)")
     p.add_argument("--device", default="cpu", help="device for learned planners (cpu | cuda)")
@@ -90,76 +89,41 @@ def run(args: argparse.Namespace) -> int:
     from upathfinder.io.movingai import MAP_RULE, read_map
     from upathfinder.planners import get_planner
 
-    rule = args.diagonal or MAP_RULE.value
+    moves = moves_of(args, MAP_RULE.value)
     grid = read_map(args.map)
     planner = get_planner(args.planner, device=args.device, backend=args.backend)
-    planner.check_rules(rule, args.connectivity)
-    moves = {"diagonal": rule, "connectivity": args.connectivity}
-    said = f"diagonal {rule}" if args.connectivity == 8 else "4-connected"
+    planner.check_rules(moves)
     if args.starts is not None:
         if args.png:
             raise InputError("--png draws one search: use it with --start, not --starts")
         starts = read_starts(args.starts)
-        if args.connectivity == 4:
-            results = [_plan4(planner, grid, s, args.goal, rule)[0] for s in starts]
-        else:
-            results = planner.plan_many(grid, args.goal, starts, diagonal=rule)
+        results = planner.plan_many(grid, args.goal, starts, diagonal=moves)
         if args.json:
-            json.dump([{"start": list(s), **r.to_json(), "expansions_of": planner.expands, **moves}
+            json.dump([{"start": list(s), **r.to_json(), "expansions_of": planner.expands, **moves.to_json()}
                        for s, r in zip(starts, results, strict=True)], sys.stdout)
             sys.stdout.write("\n")
             return 0
         for s, r in zip(starts, results, strict=True):
             print(f"{s[0]},{s[1]}: " + _line(r, planner.expands))
         print(f"{args.planner}: {len(starts)} starts to {args.goal[0]},{args.goal[1]}, one heuristic computation, "
-              f"{sum(r.found for r in results)} found; {said}")
+              f"{sum(r.found for r in results)} found; {moves}")
         return 0
-    # untimed: kernels, weights, backend (reported on its own as compile_s)
-    if args.connectivity == 4:
-        compile_s = _warm4()
-        result, predict_s, search_s = _plan4(planner, grid, args.start, args.goal, rule)
-    else:
-        compile_s = planner.warm_up(rule)
-        result, predict_s, search_s = planner.plan_timed(grid, args.start, args.goal, diagonal=rule)
+    compile_s = planner.warm_up(moves)  # untimed: kernels, weights, backend (reported on its own as compile_s)
+    result, predict_s, search_s = planner.plan_timed(grid, args.start, args.goal, diagonal=moves)
     if args.png:
         from upathfinder.viz import save_search_png
 
         save_search_png(args.png, grid, result, args.start, args.goal,
                         title=f"{args.planner}: cost {result.cost:.3f}, {_count(result, planner.expands)}",
-                        diagonal=rule if args.connectivity == 8 else "none (4-connected)")
+                        diagonal=moves.diagonal.value if moves.connectivity == 8 else "none (4-connected)")
     if args.json:
         json.dump({**result.to_json(args.planner, predict_s, search_s, compile_s), "expansions_of": planner.expands,
-                   **moves}, sys.stdout)
+                   **moves.to_json()}, sys.stdout)
         sys.stdout.write("\n")
         return 0
-    print(f"{args.planner}: {_line(result, planner.expands)}; {said}; wall time: predict {1e3 * predict_s:.3f} ms, "
+    print(f"{args.planner}: {_line(result, planner.expands)}; {moves}; wall time: predict {1e3 * predict_s:.3f} ms, "
           f"search {1e3 * search_s:.3f} ms (untimed warm-up before them: {1e3 * compile_s:.0f} ms)")
     return 0
-
-
-def _warm4() -> float:
-    """Load the compiled 4-connected search before the clock; the seconds it took."""
-    import time
-
-    import numpy as np
-
-    from upathfinder.core.astar import astar
-
-    t0 = time.perf_counter()
-    astar(np.zeros((1, 1), bool), (0, 0), (0, 0), connectivity=4)
-    return time.perf_counter() - t0
-
-
-def _plan4(planner, grid, start, goal, rule):
-    """A 4-connected task with A* / WA* (the planners whose ``connectivities`` hold 4): (result, 0.0, search_s)."""
-    import time
-
-    from upathfinder.core.astar import astar
-
-    _warm4()  # load the compiled search before the clock
-    t0 = time.perf_counter()
-    r = astar(grid, start, goal, weight=planner.weight, diagonal=rule, connectivity=4)
-    return r, 0.0, time.perf_counter() - t0
 
 
 def _count(result, expands: str) -> str:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from upathfinder.cli.common import add_diagonal, input_dir, input_file
+from upathfinder.cli.common import add_connectivity, add_diagonal, input_dir, input_file, moves_of
 
 __all__ = ["register", "run"]
 
@@ -20,16 +20,19 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("scen", help="solve a .scen file, compare with its optimal lengths",
                        description="Solve every row of a Moving AI .scen file with A* (or --planner) and "
-                                   "print per-bucket agreement with the stored optimal lengths (computed under "
-                                   "nocut): one summary line when every bucket agrees, the table of the buckets "
-                                   "that do not otherwise (--table: every bucket). Exit status: 0 when every row "
-                                   "agrees, 1 when any row disagrees (agreement below 100%), 2 on bad input.")
+                                   "print per-bucket agreement with the stored optimal lengths (Moving AI's are "
+                                   "computed under nocut, 8-connected: --diagonal and --connectivity say which rule "
+                                   "the file's lengths were computed under): one summary line when every bucket "
+                                   "agrees, the table of the buckets that do not otherwise (--table: every bucket). "
+                                   "Exit status: 0 when every row agrees, 1 when any row disagrees (agreement "
+                                   "below 100%), 2 on bad input.")
     p.add_argument("scen", help="Moving AI version 1 .scen file")
     p.add_argument("--map-dir", required=True, help="folder holding the scenario's .map files")
     p.add_argument("--planner", default="astar",
                    help=f"{planner_help()} (default astar); any planner, each row's cost compared with the file's")
     p.add_argument("--table", action="store_true", help="print every bucket's line, not only disagreeing ones")
     add_diagonal(p, default="nocut")
+    add_connectivity(p, what="; 4 is for astar, wastar:W, oracle and flowfield")
     p.set_defaults(func=run)
 
 
@@ -40,8 +43,9 @@ def run(args: argparse.Namespace) -> int:
     from upathfinder.io.movingai import read_map, read_scen
     from upathfinder.planners import get_planner
 
+    moves = moves_of(args)
     planner = get_planner(args.planner)
-    planner.check_rules(args.diagonal)
+    planner.check_rules(moves)
     rows = read_scen(args.scen)
     if not rows:
         raise FormatError(f"{args.scen}: no scenario rows")
@@ -55,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         if grid.shape != (group[0].height, group[0].width):
             raise FormatError(f"{args.scen}:{group[0].line}: map {path} is {grid.shape[1]}x{grid.shape[0]}, "
                               f"scenario says {group[0].width}x{group[0].height}")
-        for r, cost in zip(group, _costs(planner, grid, group, args.diagonal), strict=True):
+        for r, cost in zip(group, _costs(planner, grid, group, moves), strict=True):
             # Tolerance: the printed length's rounding (half a unit in its last decimal).
             err = abs(cost - r.optimal_length)
             s = stats[r.bucket]
@@ -74,18 +78,18 @@ def run(args: argparse.Namespace) -> int:
     bad = sum(a < n for n, a, _ in stats.values())
     what = (f"all {len(stats)} buckets agree" if not bad else f"{bad} of {len(stats)} buckets disagree (above)")
     print(f"{total:,} tasks, {agree:,} agree ({100.0 * agree / total:.2f}%): {what}; largest |error| {worst:.2e}, "
-          f"planner {args.planner}, diagonal={args.diagonal}")
+          f"planner {args.planner}, {moves}")
     return 0 if agree == total else 1
 
 
-def _costs(planner, grid: np.ndarray, group: list, diagonal: str) -> np.ndarray:
+def _costs(planner, grid: np.ndarray, group: list, moves) -> np.ndarray:
     """Costs of a scenario's rows on one map, in blocks (a planner's heuristics are one (H, W) map per task)."""
     starts = np.array([r.start for r in group], dtype=np.int64)
     goals = np.array([r.goal for r in group], dtype=np.int64)
     out = np.empty(len(group))
     for a in range(0, len(group), _BLOCK):
         st, go = starts[a:a + _BLOCK], goals[a:a + _BLOCK]
-        h = planner.heuristics(np.broadcast_to(grid, (len(st), *grid.shape)), go, diagonal)
-        out[a:a + len(st)] = planner.search_batch(grid, st, go, h, diagonal).cost
+        h = planner.heuristics(np.broadcast_to(grid, (len(st), *grid.shape)), go, moves)
+        out[a:a + len(st)] = planner.search_batch(grid, st, go, h, moves).cost
     return out
 

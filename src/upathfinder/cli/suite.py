@@ -5,7 +5,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from upathfinder.cli.common import add_diagonal, at_least, input_dir, input_file, output_file
+from upathfinder.cli.common import (
+    add_connectivity,
+    add_diagonal,
+    at_least,
+    input_dir,
+    input_file,
+    moves_of,
+    output_file,
+)
 
 __all__ = ["register", "run"]
 
@@ -31,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--max-tries", type=int, default=None, help="map draws per task before giving up")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_diagonal(b)
+    add_connectivity(b, what="; the suite records it, and eval searches it")
     b.set_defaults(func=run)
 
     s = ss.add_parser("show", help="per-topology table (density, cost, A* expansions) and sample sheet")
@@ -67,11 +76,11 @@ def _build(args: argparse.Namespace) -> int:
     at_least(args.per_topology, "--per-topology")
     at_least(args.workers, "--workers")
     at_least(args.max_tries, "--max-tries")
-    suite = build_suite(names, args.size, args.per_topology, args.seed, args.diagonal, workers=args.workers,
+    suite = build_suite(names, args.size, args.per_topology, args.seed, moves_of(args), workers=args.workers,
                         max_tries=args.max_tries or DEFAULT_MAX_TRIES, show_progress=not args.no_progress)
     path = save_suite(suite, out)
     print(f"wrote {path}: {len(suite)} tasks, {len(names)} topologies, {args.size}x{args.size}, "
-          f"seed {args.seed}, diagonal {suite.diagonal}")
+          f"seed {args.seed}, {suite.moves}")
     return 0
 
 
@@ -89,9 +98,9 @@ def _show(args: argparse.Namespace) -> int:
     if not args.no_astar:
         from upathfinder.core.astar import astar_batch
 
-        exp = astar_batch(suite.maps, suite.starts, suite.goals, diagonal=suite.diagonal).expansions
+        exp = astar_batch(suite.maps, suite.starts, suite.goals, diagonal=suite.moves).expansions
     h, w = suite.shape
-    print(f"{args.file}: {len(suite)} tasks, {h}x{w}, diagonal {suite.diagonal}, seed {suite.seed}, "
+    print(f"{args.file}: {len(suite)} tasks, {h}x{w}, {suite.moves}, seed {suite.seed}, "
           f"generator version {suite.generator_version}")
     cols = f"{'topology':<22} {'tasks':>6} {'density':>8} {'cost':>8}"
     print(cols + (f" {'A* exp':>9}" if exp is not None else ""))

@@ -45,6 +45,10 @@ def load_data(maps: list[str], suite: str | None):
         from upathfinder.eval.evaluate import resolve_suite
 
         s, _ = resolve_suite(suite)
+        if s.connectivity != 8:
+            from upathfinder.errors import InputError
+
+            raise InputError(f"--suite {suite}: a {s.moves} suite; the viewer plans on 8-connected grids only")
         check_side(suite, s.maps[0], (MAX_SIDE, MAX_SIDE))
         data.suite, data.suite_name = s, Path(suite).name
     return data

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from upathfinder.core._lazy import kernels as K
-from upathfinder.core.grid import Diagonal, check_cell, check_grid, move_code
+from upathfinder.core.grid import Diagonal, Moves, check_cell, check_grid, move_code
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
 
@@ -109,8 +109,8 @@ def check_heuristic(heuristic: object, shape: tuple[int, ...], name: str = "heur
 
 
 def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuristic: np.ndarray | None = None,
-          weight: float = 1.0, diagonal: Diagonal | str = Diagonal.SQUEEZE, reopen: bool = False,
-          record_order: bool = False, connectivity: int = 8) -> SearchResult:
+          weight: float = 1.0, diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE, reopen: bool = False,
+          record_order: bool = False, connectivity: int | None = None) -> SearchResult:
     """Solve one task with A* (weight 1) or Weighted A* (f = g + weight·h).
 
     Args:
@@ -120,11 +120,11 @@ def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuris
         heuristic: None for octile, or float (H, W) per-cell values (``inf`` prunes a cell).
         weight: WA* weight w >= 1 (1 = A*; see ``check_weight``).
         diagonal: ``squeeze`` | ``cut`` | ``nocut`` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
-            docs/ARCHITECTURE.md, "Diagonal rule").
+            docs/ARCHITECTURE.md, "Diagonal rule"), or a :class:`~upathfinder.core.grid.Moves` (the whole move rule).
         reopen: reopen closed nodes whose g improves (for inconsistent heuristics).
         record_order: also return the expanded cells in expansion order (``SearchResult.order``).
-        connectivity: 8 (default) or 4 (straight moves only: the diagonal rule does not apply and the built-in
-            heuristic is the Manhattan distance).
+        connectivity: 8 or 4 (straight moves only: the diagonal rule does not apply and the built-in heuristic is
+            the Manhattan distance); None (default): 8, or the connectivity of a ``Moves`` given as ``diagonal``.
 
     Returns:
         SearchResult; an unreachable goal gives ``found=False`` and ``cost=inf``.
@@ -255,8 +255,8 @@ def batch_buffers(g3: np.ndarray, n: int) -> tuple[np.ndarray, tuple[np.ndarray,
 
 
 def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heuristics: np.ndarray | None = None,
-                weight: float = 1.0, diagonal: Diagonal | str = Diagonal.SQUEEZE,
-                reopen: bool = False, connectivity: int = 8) -> BatchResult:
+                weight: float = 1.0, diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE,
+                reopen: bool = False, connectivity: int | None = None) -> BatchResult:
     """Solve N tasks in one compiled call (no per-task Python work).
 
     Args:
@@ -266,10 +266,10 @@ def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heu
         heuristics: None (octile) or float (N, H, W) / (H, W) per-cell values.
         weight: WA* weight.
         diagonal: diagonal rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md,
-            "Diagonal rule").
+            "Diagonal rule"), or a :class:`~upathfinder.core.grid.Moves`.
         reopen: reopen closed nodes.
-        connectivity: 8 (default) or 4 (straight moves only: the diagonal rule does not apply and the built-in
-            heuristic is the Manhattan distance).
+        connectivity: 8 or 4 (straight moves only: the diagonal rule does not apply and the built-in heuristic is
+            the Manhattan distance); None (default): 8, or the connectivity of a ``Moves`` given as ``diagonal``.
 
     Returns:
         BatchResult, identical task by task to ``astar``.

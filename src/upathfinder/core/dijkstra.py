@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from upathfinder.core._lazy import kernels as K
-from upathfinder.core.grid import Diagonal, check_cell, check_grid, move_code, octile, octile_batch
+from upathfinder.core.grid import Diagonal, Moves, check_cell, check_grid, move_code, octile, octile_batch
 from upathfinder.errors import InputError
 
 __all__ = ["dijkstra", "dijkstra_batch", "correction_factor", "learned_heuristic", "CF_FLOOR", "CF_SLACK"]
@@ -18,18 +18,18 @@ CF_FLOOR = 1e-9
 CF_SLACK = 1e-6
 
 
-def dijkstra(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str = Diagonal.SQUEEZE, *,
-             connectivity: int = 8) -> np.ndarray:
+def dijkstra(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE, *,
+             connectivity: int | None = None) -> np.ndarray:
     """Exact cost-to-go to ``goal`` from every cell.
 
     Args:
         grid: bool (H, W), True = obstacle.
         goal: (row, col) of a free cell.
         diagonal: the diagonal rule (use the one the search uses) (default ``squeeze``, the API's rule; Moving AI's is
-            ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
+            ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule"), or a :class:`~upathfinder.core.grid.Moves`.
+        connectivity: 8 or 4 (straight moves only: the diagonal rule does not apply); None (default): 8, or the
+            connectivity of a ``Moves`` given as ``diagonal``.
 
-        connectivity: 8 (default) or 4 (straight moves only: the diagonal rule does not apply and the built-in
-            heuristic is the Manhattan distance).
     Returns:
         float64 (H, W): h*, ``inf`` at obstacles and at cells that cannot reach the goal.
 
@@ -47,12 +47,12 @@ def dijkstra(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str = D
     return out.reshape(H, W)
 
 
-def dijkstra_batch(grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | str = Diagonal.SQUEEZE, *,
-                   connectivity: int = 8) -> np.ndarray:
+def dijkstra_batch(grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE, *,
+                   connectivity: int | None = None) -> np.ndarray:
     """``dijkstra`` for N tasks in one compiled call: grids (N, H, W) or (H, W), goals (N, 2) -> (N, H, W).
 
-    ``connectivity``: 8 (default) or 4, as for :func:`dijkstra`. ``diagonal``: the rule (default ``squeeze``, the
-    API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
+    ``diagonal`` and ``connectivity`` as for :func:`dijkstra` (default ``squeeze``, the API's rule; Moving AI's is
+    ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule"; a :class:`~upathfinder.core.grid.Moves` carries both).
     """
     if not isinstance(grids, np.ndarray) or grids.dtype != np.bool_ or grids.ndim not in (2, 3):
         raise InputError("grids must be a bool array (N, H, W) or (H, W)")
@@ -80,18 +80,19 @@ def dijkstra_batch(grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | st
 
 
 def cf_from_hstar(grid: np.ndarray, goal: Sequence[int], hstar: np.ndarray,
-                  connectivity: int = 8) -> tuple[np.ndarray, np.ndarray]:
-    """cf and training mask from an already computed h* (see ``correction_factor``)."""
+                  moves: Moves | Diagonal | str = Diagonal.SQUEEZE) -> tuple[np.ndarray, np.ndarray]:
+    """cf and training mask from an already computed h* (see ``correction_factor``); ``moves``: the rule h* was
+    computed under (its connectivity picks cf's numerator, octile or Manhattan)."""
     H, W = grid.shape
     cf = np.empty(H * W, dtype=np.float64)
     mask = np.empty(H * W, dtype=np.bool_)
     K.cf_kernel(np.ascontiguousarray(grid).view(np.uint8).ravel(), H, W, int(goal[0]) * W + int(goal[1]),
-                np.ascontiguousarray(hstar, dtype=np.float64).ravel(), cf, mask, move_code("squeeze", connectivity))
+                np.ascontiguousarray(hstar, dtype=np.float64).ravel(), cf, mask, move_code(moves))
     return cf.reshape(H, W), mask.reshape(H, W)
 
 
-def correction_factor(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str = Diagonal.SQUEEZE, *,
-                      connectivity: int = 8) -> tuple[np.ndarray, np.ndarray]:
+def correction_factor(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE, *,
+                      connectivity: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The learning target cf = h_oct / h* and the loss mask.
 
     The range is [0, 1] exactly (docs/ARCHITECTURE.md, "cf range"): min(1, h_oct / h*) at free non-goal
@@ -103,10 +104,10 @@ def correction_factor(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal 
         grid: bool (H, W), True = obstacle.
         goal: (row, col) of a free cell.
         diagonal: the diagonal rule of h* (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
-            docs/ARCHITECTURE.md, "Diagonal rule").
+            docs/ARCHITECTURE.md, "Diagonal rule"), or a :class:`~upathfinder.core.grid.Moves`.
+        connectivity: 8 or 4 (straight moves only: the diagonal rule does not apply and cf's numerator is the
+            Manhattan distance); None (default): 8, or the connectivity of a ``Moves`` given as ``diagonal``.
 
-        connectivity: 8 (default) or 4 (straight moves only: the diagonal rule does not apply and cf's
-            numerator is the Manhattan distance).
     Returns:
         (cf, mask): cf float64 (H, W) in [0, 1]; mask bool (H, W) = free & not goal (the loss mask).
 
@@ -117,8 +118,8 @@ def correction_factor(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal 
         ([[1.0, 1.0, 1.0]], [[False, True, True]])
     """
     grid = check_grid(grid)
-    hstar = dijkstra(grid, goal, diagonal, connectivity=connectivity)
-    return cf_from_hstar(grid, goal, hstar, connectivity)
+    moves = Moves.of(diagonal, connectivity)
+    return cf_from_hstar(grid, goal, dijkstra(grid, goal, moves), moves)
 
 
 def learned_heuristic(cf: np.ndarray, goal: Sequence[int] | np.ndarray) -> np.ndarray:

@@ -18,25 +18,29 @@ import numpy as np
 from upathfinder.core._lazy import flow_kernels as F
 from upathfinder.core.astar import BatchResult, batch_buffers, check_batch
 from upathfinder.core.dijkstra import dijkstra
-from upathfinder.core.grid import Diagonal, check_cell, check_grid, diagonal_code
+from upathfinder.core.grid import Diagonal, Moves, check_cell, check_grid, move_code
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
 
 __all__ = ["flow_field", "descend", "descend_batch"]
 
 
-def flow_field(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str = Diagonal.SQUEEZE) -> np.ndarray:
+def flow_field(grid: np.ndarray, goal: Sequence[int],
+               diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE) -> np.ndarray:
     """The flow field of ``goal``: exact cost-to-go from every cell (inf where the goal cannot be reached).
 
     Args:
         grid: bool (H, W), True = obstacle.
         goal: (row, col) of a free cell.
         diagonal: the diagonal rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
-            docs/ARCHITECTURE.md, "Diagonal rule").
+            docs/ARCHITECTURE.md, "Diagonal rule"), or a :class:`~upathfinder.core.grid.Moves` (a 4-connected one
+            gives the 4-connected field).
 
     Example:
         >>> flow_field(np.zeros((1, 3), bool), (0, 2)).tolist()
         [[2.0, 1.0, 0.0]]
+        >>> flow_field(np.zeros((2, 2), bool), (1, 1), Moves(connectivity=4)).tolist()
+        [[2.0, 1.0], [1.0, 0.0]]
     """
     return dijkstra(grid, goal, diagonal)
 
@@ -49,7 +53,7 @@ def _check_field(field: object, shape: tuple[int, ...], name: str = "field") -> 
 
 
 def descend(grid: np.ndarray, field: np.ndarray, start: Sequence[int], goal: Sequence[int],
-            diagonal: Diagonal | str = Diagonal.SQUEEZE) -> SearchResult:
+            diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE) -> SearchResult:
     """Walk from ``start`` down ``field`` (``flow_field(grid, goal, diagonal)``, same grid and rule) to ``goal``.
 
     Args:
@@ -58,7 +62,7 @@ def descend(grid: np.ndarray, field: np.ndarray, start: Sequence[int], goal: Seq
         start: (row, col) of a free cell.
         goal: (row, col) the field was computed for.
         diagonal: the rule the field was computed under (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
-            docs/ARCHITECTURE.md, "Diagonal rule").
+            docs/ARCHITECTURE.md, "Diagonal rule"), or its :class:`~upathfinder.core.grid.Moves`.
 
     Returns:
         SearchResult: an optimal path and its cost; ``found=False`` where the field is inf at the start;
@@ -80,7 +84,7 @@ def descend(grid: np.ndarray, field: np.ndarray, start: Sequence[int], goal: Seq
         raise InputError(f"field is not the flow field of goal {t} (its value there is {f[t[0] * W + t[1]]:g})")
     path = np.empty(H * W, dtype=np.int64)
     n, cost = F.descend_kernel(grid.view(np.uint8).ravel(), H, W, f, s[0] * W + s[1], t[0] * W + t[1],
-                               diagonal_code(diagonal), path)
+                               move_code(diagonal), path)
     settled = np.isfinite(f).reshape(H, W) & ~grid
     count = int(np.count_nonzero(settled))
     cells = [(int(i) // W, int(i) % W) for i in path[:n]]
@@ -88,7 +92,7 @@ def descend(grid: np.ndarray, field: np.ndarray, start: Sequence[int], goal: Seq
 
 
 def descend_batch(grids: np.ndarray, fields: np.ndarray, starts: np.ndarray, goals: np.ndarray,
-                  diagonal: Diagonal | str = Diagonal.SQUEEZE) -> BatchResult:
+                  diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE) -> BatchResult:
     """:func:`descend` for N tasks in one compiled call: fields (N, H, W), one per task (its goal's field);
     ``diagonal`` as for :func:`descend` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
     docs/ARCHITECTURE.md, "Diagonal rule").
@@ -104,7 +108,7 @@ def descend_batch(grids: np.ndarray, fields: np.ndarray, starts: np.ndarray, goa
     f = _check_field(fields, (n, H, W), "fields").reshape(n, H * W)
     blocked, (cost, exp, gen, found) = batch_buffers(g3, n)
     if n:
-        F.descend_batch_kernel(blocked, f, st, go, H, W, diagonal_code(diagonal), cost, found)
+        F.descend_batch_kernel(blocked, f, st, go, H, W, move_code(diagonal), cost, found)
         free = ~g3.reshape(g3.shape[0], H * W)
         exp[:] = np.count_nonzero(np.isfinite(f) & free, axis=1)  # free broadcasts when the map is shared
         gen[:] = exp

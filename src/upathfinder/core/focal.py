@@ -103,6 +103,7 @@ def bounded_astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], h
         >>> r.found, r.cost <= 1.5 * astar(g, (0, 0), (0, 4)).cost
         (True, True)
     """
+    diagonal_code(diagonal, "bounded A*")  # h_B's octile bounds are 8-connected
     grid = check_grid(grid)
     t = check_cell(grid, goal, "goal")
     b = check_bound(bound)
@@ -120,6 +121,7 @@ def bounded_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, heur
         >>> r.cost.round(4).tolist()
         [4.2426, 4.2426]
     """
+    diagonal_code(diagonal, "bounded A*")
     b = check_bound(bound)
     g3, st, go, harr = check_batch(grids, starts, goals, heuristics)
     if harr is None:
@@ -161,7 +163,7 @@ def focal_search(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], he
     ws, stamp = _workspace(H * W, FK.new_focal_workspace)
     si, ti = s[0] * W + s[1], t[0] * W + t[1]
     found, cost, exp, gen = FK.focal_kernel(grid.view(np.uint8).ravel(), H, W, si, ti, harr, b, mode,
-                                            diagonal_code(diagonal), _key_bits(grid), *ws, stamp)
+                                            diagonal_code(diagonal, "focal search"), _key_bits(grid), *ws, stamp)
     closed, parent = ws[3], ws[4]
     closed_map = (closed == stamp).reshape(H, W)
     path = []
@@ -191,6 +193,6 @@ def focal_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, heuris
     n, H, W = st.shape[0], g3.shape[1], g3.shape[2]
     blocked, (cost, exp, gen, found) = batch_buffers(g3, n)
     if n:
-        FK.focal_batch_kernel(blocked, st, go, harr, b, mode, diagonal_code(diagonal), H, W, _key_bits(g3),
-                              cost, exp, gen, found)
+        code = diagonal_code(diagonal, "focal search")
+        FK.focal_batch_kernel(blocked, st, go, harr, b, mode, code, H, W, _key_bits(g3), cost, exp, gen, found)
     return BatchResult(cost, exp, gen, found)

@@ -5,13 +5,14 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Sequence
+from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
 
 from upathfinder.errors import InputError
 
-__all__ = ["Diagonal", "SQRT2", "octile", "octile_batch", "check_grid", "check_cell", "diagonal_code",
+__all__ = ["Diagonal", "Moves", "SQRT2", "octile", "octile_batch", "check_grid", "check_cell", "diagonal_code",
            "check_connectivity", "move_code", "manhattan"]
 
 SQRT2 = math.sqrt(2.0)
@@ -45,9 +46,22 @@ class Diagonal(str, Enum):
 _CODES = {Diagonal.SQUEEZE: 0, Diagonal.CUT: 1, Diagonal.NOCUT: 2}
 
 
-def diagonal_code(value: Diagonal | str) -> int:
-    """The integer the compiled kernels take for a diagonal rule."""
-    return _CODES[Diagonal.parse(value)]
+def diagonal_code(value: Diagonal | str | Moves, who: str = "this search") -> int:
+    """The integer the compiled kernels take for the diagonal rule of a search that runs on 8-connected grids only
+    (bounded A*, focal search); a 4-connected :class:`Moves` is refused, naming ``who``.
+
+    Example:
+        >>> diagonal_code("cut"), diagonal_code(Moves("nocut"))
+        (1, 2)
+        >>> diagonal_code(Moves(connectivity=4), "focal search")
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: focal search searches 8-connected grids only, got the 4-connected move rule
+    """
+    m = Moves.of(value)
+    if m.connectivity != 8:
+        raise InputError(f"{who} searches 8-connected grids only, got the {m} move rule")
+    return m.code
 
 
 def check_connectivity(connectivity: object) -> int:
@@ -67,15 +81,109 @@ def check_connectivity(connectivity: object) -> int:
     return int(connectivity)
 
 
-def move_code(diagonal: Diagonal | str, connectivity: int = 8) -> int:
-    """The integer the compiled kernels take for the moves: the diagonal rule's code, or 3 on a 4-connected grid.
+def move_code(diagonal: Diagonal | str | Moves, connectivity: int | None = None) -> int:
+    """The integer the compiled kernels take for the moves: the diagonal rule's code, or 3 on a 4-connected grid
+    (``Moves.of(diagonal, connectivity).code``).
 
     Example:
-        >>> move_code("nocut"), move_code("nocut", 4)
-        (2, 3)
+        >>> move_code("nocut"), move_code("nocut", 4), move_code(Moves("cut"))
+        (2, 3, 1)
     """
-    code = diagonal_code(diagonal)
-    return 3 if check_connectivity(connectivity) == 4 else code
+    return Moves.of(diagonal, connectivity).code
+
+
+@dataclass(frozen=True, eq=False)
+class Moves:
+    """The move rule of a grid as one value: its connectivity and, on an 8-connected grid, the diagonal rule.
+
+    Every layer (the core searches, the planners, the evaluation's workers, the suites) takes and passes this one
+    value, so a 4-connected task stays 4-connected from the command line to the report. Where an API takes
+    ``diagonal=``, a :class:`Moves` may be given instead of a rule name (a name alone means 8-connected).
+    On a 4-connected grid the diagonal rule does not apply: two rules that differ only in it are equal.
+
+    Attributes:
+        diagonal: the diagonal rule of an 8-connected grid (docs/ARCHITECTURE.md, "Diagonal rule"); ignored on
+            a 4-connected grid.
+        connectivity: 8 (straight moves cost 1, diagonal moves sqrt(2) under ``diagonal``; the built-in
+            heuristic is the octile distance) or 4 (straight moves only; the Manhattan distance).
+
+    Example:
+        >>> m = Moves.of("nocut", 4)
+        >>> str(m), m.code, m.to_json(), m == Moves("squeeze", 4)
+        ('4-connected', 3, {'diagonal': None, 'connectivity': 4}, True)
+        >>> str(Moves.of("nocut")), Moves.of(Moves("cut")).diagonal.value
+        ('diagonal nocut', 'cut')
+        >>> Moves.of(Moves("nocut", 4), 8)
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: connectivity 8 contradicts the move rule 4-connected
+    """
+
+    diagonal: Diagonal = Diagonal.SQUEEZE
+    connectivity: int = 8
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "diagonal", Diagonal.parse(self.diagonal))
+        object.__setattr__(self, "connectivity", check_connectivity(self.connectivity))
+
+    @classmethod
+    def of(cls, rule: Moves | Diagonal | str = Diagonal.SQUEEZE, connectivity: int | None = None) -> Moves:
+        """A move rule from a :class:`Moves` (returned as is) or a diagonal rule name with ``connectivity``
+        (None: 8 for a name, the value's own for a Moves; a contradicting one is refused)."""
+        if isinstance(rule, Moves):
+            if connectivity is not None and check_connectivity(connectivity) != rule.connectivity:
+                raise InputError(f"connectivity {connectivity} contradicts the move rule {rule}")
+            return rule
+        return cls(Diagonal.parse(rule), 8 if connectivity is None else connectivity)
+
+    @property
+    def code(self) -> int:
+        """The kernels' move code: 0 squeeze, 1 cut, 2 nocut, 3 no diagonal move (4-connected)."""
+        return 3 if self.connectivity == 4 else _CODES[self.diagonal]
+
+    def _key(self) -> tuple[int, str | None]:
+        return self.connectivity, (self.diagonal.value if self.connectivity == 8 else None)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Moves) and self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def __str__(self) -> str:
+        return f"diagonal {self.diagonal.value}" if self.connectivity == 8 else "4-connected"
+
+    def to_json(self) -> dict[str, object]:
+        """``{"diagonal": name or None (4-connected), "connectivity": 4 | 8}``: what every JSON output carries."""
+        return {"diagonal": self._key()[1], "connectivity": self.connectivity}
+
+    @property
+    def heuristic_name(self) -> str:
+        """The built-in heuristic's name: ``octile`` (8-connected) or ``Manhattan`` (4-connected)."""
+        return "octile" if self.connectivity == 8 else "Manhattan"
+
+    def base(self, shape: tuple[int, int] | np.ndarray, goal: Sequence[int]) -> np.ndarray:
+        """The built-in heuristic of every cell to ``goal``: :func:`octile` or :func:`manhattan`.
+
+        Example:
+            >>> Moves(connectivity=4).base((1, 3), (0, 0)).tolist()
+            [[0.0, 1.0, 2.0]]
+        """
+        return octile(shape, goal) if self.connectivity == 8 else manhattan(shape, goal)
+
+    def distance(self, starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The built-in heuristic from each start (N, 2) to its goal (N, 2): octile or Manhattan distances.
+
+        Example:
+            >>> s, g = np.array([[0, 0]]), np.array([[3, 1]])
+            >>> Moves().distance(s, g).round(4).tolist(), Moves(connectivity=4).distance(s, g).tolist()
+            ([3.4142], [4.0])
+        """
+        d = np.abs(np.asarray(starts, dtype=np.float64) - np.asarray(goals, dtype=np.float64)).reshape(-1, 2)
+        if self.connectivity == 4:
+            return d.sum(axis=1)
+        lo = d.min(axis=1)
+        return SQRT2 * lo + (d.max(axis=1) - lo)
 
 
 def manhattan(shape: tuple[int, int] | np.ndarray, goal: Sequence[int]) -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy as np
 from upathfinder.core._lazy import jps_kernels as J
 from upathfinder.core._lazy import kernels as K
 from upathfinder.core.astar import BatchResult, _key_bits, _workspace, batch_buffers, check_batch
-from upathfinder.core.grid import Diagonal, check_cell, check_grid
+from upathfinder.core.grid import Diagonal, Moves, check_cell, check_grid, diagonal_code
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
 
@@ -24,9 +24,9 @@ __all__ = ["jps", "jps_batch", "check_jps"]
 _NO_ORDER = np.empty(0, dtype=np.int64)
 
 
-def check_jps(diagonal: Diagonal | str, heuristic: object = None, weight: float = 1.0) -> None:
-    """Refuse what jump point search cannot do, with one line each: another diagonal rule, a custom heuristic,
-    a WA* weight.
+def check_jps(diagonal: Diagonal | str | Moves, heuristic: object = None, weight: float = 1.0) -> None:
+    """Refuse what jump point search cannot do, with one line each: a 4-connected grid, another diagonal rule, a
+    custom heuristic, a WA* weight.
 
     Example:
         >>> check_jps("nocut")
@@ -35,7 +35,8 @@ def check_jps(diagonal: Diagonal | str, heuristic: object = None, weight: float 
         ...
         upathfinder.errors.InputError: jps needs the nocut diagonal rule (Moving AI's: ...), got 'squeeze'
     """
-    rule = Diagonal.parse(diagonal)
+    diagonal_code(diagonal, "jps")  # 8-connected only
+    rule = Moves.of(diagonal).diagonal
     if rule is not Diagonal.NOCUT:
         raise InputError(f"jps needs the nocut diagonal rule (Moving AI's: both side cells free), got {rule.value!r}")
     if heuristic is not None:

@@ -12,7 +12,6 @@ import numpy as np
 
 from upathfinder.errors import FormatError
 from upathfinder.io.suite import Suite
-from upathfinder.scoring import octile_start
 from upathfinder.tasks import OCTILE_MARGIN
 
 __all__ = ["COST_RTOL", "check_suite"]
@@ -24,7 +23,7 @@ COST_RTOL = 1e-6
 def _task(suite: Suite, j: int) -> str:
     s, g = suite.starts[j], suite.goals[j]
     return (f"task {j} (topology {suite.topology[j]}, start ({s[0]}, {s[1]}), goal ({g[0]}, {g[1]}), "
-            f"diagonal {suite.diagonal})")
+            f"{suite.moves})")
 
 
 def check_suite(suite: Suite, base_cost: np.ndarray, base_found: np.ndarray, kept: np.ndarray,
@@ -64,9 +63,11 @@ def check_suite(suite: Suite, base_cost: np.ndarray, base_found: np.ndarray, kep
     if bad.size:
         j = int(bad[0])
         raise FormatError(f"{where}: {_task(suite, j)}: stored cost {stored[j]:.10g} but A* finds {cost[j]:.10g}; "
-                          f"{bad.size} of {n} tasks disagree (wrong costs, or built under another diagonal rule?)")
+                          f"{bad.size} of {n} tasks disagree (wrong costs, or built under another move rule?)")
     if not np.any(kept):
         trivial = int(np.count_nonzero(np.all(suite.starts == suite.goals, axis=1)))
-        short = int(np.count_nonzero(cost < OCTILE_MARGIN * octile_start(suite.starts, suite.goals))) - trivial
+        moves = suite.moves
+        short = int(np.count_nonzero(cost < OCTILE_MARGIN * moves.distance(suite.starts, suite.goals))) - trivial
         raise FormatError(f"{where}: no task to evaluate: of {n} tasks, {trivial} have start == goal and "
-                          f"{max(short, 0)} cost less than {OCTILE_MARGIN} x the octile distance (the keep rule)")
+                          f"{max(short, 0)} cost less than {OCTILE_MARGIN} x the {moves.heuristic_name} distance "
+                          "(the keep rule)")

@@ -37,6 +37,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from upathfinder.core.grid import Diagonal, Moves
 from upathfinder.devices import check_device
 from upathfinder.errors import InputError
 from upathfinder.eval.checks import check_suite
@@ -48,9 +49,10 @@ from upathfinder.planners import AStarPlanner, GuidedPlanner, LearnedPlanner, Pl
 from upathfinder.procs import check_workers
 from upathfinder.progress import PhaseBars
 from upathfinder.scoring import keep_mask
-from upathfinder.suites import resolve_suite
+from upathfinder.suites import NAMED_SUITES, resolve_suite
 
-__all__ = ["PlannerRun", "EvalResult", "Evaluator", "evaluate", "run_planners", "prepare_planners",
+__all__ = ["PlannerRun", "EvalResult", "Evaluator", "evaluate", "run_planners", "prepare_planners", "check_moves",
+           "check_rules",
            "resolve_suite", "default_workers", "machine_info", "atomic_write_text", "RUNTIME_KEYS"]
 
 _BLOCK_BYTES = 64 << 20  # heuristic maps per block: bounds memory (20k tasks of 128x128 would be 2.6 GB)
@@ -178,7 +180,7 @@ class Evaluator:
             else:
                 if key not in self._warm:  # once per heuristic: model load, device init (untimed)
                     first = idx[:1]
-                    lead.heuristics(s.maps[first], s.goals[first], s.diagonal, batch_size)
+                    lead.heuristics(s.maps[first], s.goals[first], s.moves, batch_size)
                     self._warm[key] = lead  # holding it keeps an id in the key from being reused
                 h, w = s.shape
                 block = max(1, min(_BLOCK_TASKS, _BLOCK_BYTES // (h * w * 8)))
@@ -187,7 +189,7 @@ class Evaluator:
                     sel = idx[a:a + block]
                     t0 = time.perf_counter()
                     with bars.predicting():
-                        heur = lead.heuristics(s.maps[sel], s.goals[sel], s.diagonal, batch_size)
+                        heur = lead.heuristics(s.maps[sel], s.goals[sel], s.moves, batch_size)
                     predict_s += time.perf_counter() - t0
                     bars.predicted(a + sel.size)
                     if heur is not None and np.shape(heur) != (sel.size, h, w):
@@ -245,10 +247,46 @@ def prepare_planners(planners: Sequence[str | Planner] | str | Planner, *, devic
     return out
 
 
+def check_moves(stored: Moves, where: str, diagonal: Diagonal | str | None = None,
+                connectivity: int | None = None) -> None:
+    """Refuse an explicit ``--diagonal`` / ``--connectivity`` that contradicts a suite's stored move rule (its
+    costs are optimal under that rule only, so it is what every evaluation of it searches).
+
+    Example:
+        >>> check_moves(Moves("squeeze"), "s.npz", connectivity=8)
+        >>> check_moves(Moves("squeeze"), "s.npz", connectivity=4)  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: suite s.npz stores the move rule diagonal squeeze, not 4-connected ...
+    """
+    if diagonal is None and connectivity is None:
+        return
+    asked = Moves(stored.diagonal if diagonal is None else diagonal,
+                  stored.connectivity if connectivity is None else connectivity)
+    if asked != stored:
+        raise InputError(f"suite {where} stores the move rule {stored}, not {asked} (--diagonal / --connectivity)")
+
+
+def check_rules(planners: Sequence[Planner], suite: Suite, where: str) -> None:
+    """Refuse, with one line, a planner that cannot search the suite's move rule (before any work).
+
+    Example:
+        >>> from upathfinder.examples import wall_suite
+        >>> check_rules([get_planner("upath")], wall_suite(), "w.npz")  # the suite is 8-connected: accepted
+    """
+    for p in planners:
+        try:
+            p.check_rules(suite.moves)
+        except InputError as e:
+            raise InputError(f"planner {p.name!r} on suite {where}: {e}") from None
+
+
 def evaluate(suite: Suite | str | os.PathLike, planners: Sequence[str | Planner] | str, *,
              batch_size: int = 32, workers: int | None = None, device: str = "cpu", progress: bool = True,
-             per_topology: int | None = None, fast: bool = False, backend: str = "auto") -> EvalResult:
-    """Run planners over a suite and compare each with A* task by task.
+             per_topology: int | None = None, fast: bool = False, backend: str = "auto",
+             diagonal: Diagonal | str | None = None, connectivity: int | None = None) -> EvalResult:
+    """Run planners over a suite and compare each with A* task by task, under the move rule the suite stores
+    (:attr:`Suite.moves <upathfinder.io.suite.Suite.moves>`).
 
     Args:
         suite: a :class:`Suite`, ``"upf64"``/``"upf128"``, or a suite ``.npz`` path.
@@ -262,6 +300,9 @@ def evaluate(suite: Suite | str | os.PathLike, planners: Sequence[str | Planner]
         per_topology: evaluate only the first N tasks of each topology.
         fast: bf16 inference (same as ``backend="torch-bf16"``).
         backend: inference backend of the learned planners (see :mod:`upathfinder.nn.backends`).
+        diagonal: None, or the diagonal rule the caller expects the suite to store (``eval --diagonal``).
+        connectivity: None, or the connectivity (4 or 8) the caller expects (``eval --connectivity``); a suite
+            stored under another rule is refused before any search.
 
     Returns:
         EvalResult with per-task arrays (``.runs``, ``.ratios(name)``), ``.to_json()``, ``.table()``.
@@ -284,8 +325,14 @@ def evaluate(suite: Suite | str | os.PathLike, planners: Sequence[str | Planner]
         workers = check_workers(workers, "workers (--workers)")
     if per_topology is not None:
         per_topology = _check_int(per_topology, "per-topology (--per-topology)")
-    plist = prepare_planners(planners, device=device, fast=fast, backend=backend)
+    check_device(device)
+    parsed = _parse_planners(planners, device, fast, backend)  # a bad name fails before a suite is built
+    if isinstance(suite, str) and suite in NAMED_SUITES and not os.path.exists(suite):  # its rule, before a build
+        check_moves(Moves(NAMED_SUITES[suite]["diagonal"]), suite, diagonal, connectivity)
     s, where = resolve_suite(suite, per_topology, progress)
+    check_moves(s.moves, where, diagonal, connectivity)
+    check_rules(parsed, s, where)  # before any model loads
+    plist = prepare_planners(parsed, device=device, fast=fast, backend=backend)
     with Evaluator(s, workers=workers, show_progress=progress) as ev:
         return run_planners(ev, plist, batch_size=batch_size, device=device, suite_path=where)
 
@@ -301,16 +348,12 @@ def run_planners(ev: Evaluator, planners: Sequence[Planner], *, batch_size: int 
         1.0
     """
     s = ev.suite
-    for p in planners:  # a planner that cannot search this suite's move rule fails before any search
-        try:
-            p.check_rules(s.diagonal)
-        except InputError as e:
-            raise InputError(f"planner {p.name!r} on suite {suite_path or s.source or '<memory>'}: {e}") from None
+    check_rules(planners, s, suite_path or s.source or "<memory>")  # before any search
     names = [p.name for p in planners]
     baseline = next((p for p in planners if p.name == "astar" and _is_baseline(p)), None)
     where = suite_path or s.source or "<memory>"
     base_run = ev.run(baseline or AStarPlanner("astar"), batch_size=batch_size)
-    kept = keep_mask(s.starts, s.goals, base_run.cost, base_run.found)
+    kept = keep_mask(s.starts, s.goals, base_run.cost, base_run.found, s.moves)
     check_suite(s, base_run.cost, base_run.found, kept, where)  # before the other planners: fail fast
     others = [p for p in planners if p is not baseline]
     done = ev.run_many(others, batch_size=batch_size)  # one prediction per model, for all its planners

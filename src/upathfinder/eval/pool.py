@@ -22,6 +22,7 @@ import numpy as np
 from upathfinder.core.astar import astar_batch
 from upathfinder.core.flowfield import descend_batch
 from upathfinder.core.focal import FOCAL_KEYS, bounded_batch, focal_batch
+from upathfinder.core.grid import Moves
 from upathfinder.core.jps import jps_batch
 from upathfinder.cpus import usable_cpus
 from upathfinder.io.suite import Suite
@@ -68,7 +69,7 @@ def _rows(idx: np.ndarray) -> slice | np.ndarray:
 
 
 def _search_job(maps_path: str, cells_path: str, idx: np.ndarray, h_path: str | None, h_lo: int, h_hi: int,
-                spec: SearchSpec, diagonal: str):
+                spec: SearchSpec, moves: Moves):
     """Worker side: one search call of ``spec`` on tasks ``idx`` (heuristic rows ``h_lo:h_hi`` of ``h_path``)."""
     live = {maps_path, cells_path, h_path}
     for stale in [p for p in _WORKER_MAPS if p not in live]:
@@ -77,7 +78,7 @@ def _search_job(maps_path: str, cells_path: str, idx: np.ndarray, h_path: str | 
     maps = _open_mapped(maps_path)[sel]
     cells = _open_mapped(cells_path)[sel]
     heur = None if h_path is None else _open_mapped(h_path)[h_lo:h_hi]
-    r = spec.run(maps, cells[:, 0], cells[:, 1], heur, diagonal)
+    r = spec.run(maps, cells[:, 0], cells[:, 1], heur, moves)
     return r.cost, r.expansions, r.generated, r.found
 
 
@@ -124,7 +125,7 @@ class SearchPool:
     def __init__(self, suite: Suite, workers: int):
         self.suite = suite
         self.workers = int(workers)
-        self.diagonal = suite.diagonal
+        self.moves = suite.moves
         self._pool = None
         self._dir = None
         self._hbuf = None
@@ -208,14 +209,14 @@ class SearchPool:
             for a, b in spans:
                 sel = _rows(idx[a:b])
                 h = None if heuristics is None else heuristics[a:b]
-                r = spec.run(s.maps[sel], s.starts[sel], s.goals[sel], h, self.diagonal)
+                r = spec.run(s.maps[sel], s.starts[sel], s.goals[sel], h, self.moves)
                 store((a, b), (r.cost, r.expansions, r.generated, r.found))
             return
         h_path = None
         if heuristics is not None:
             h_path, _ = self._heuristic_file(heuristics)
         futures = {self._pool.submit(_search_job, self.maps_path, self.cells_path, idx[a:b], h_path, a, b,
-                                     spec, self.diagonal): (a, b) for a, b in spans}
+                                     spec, self.moves): (a, b) for a, b in spans}
         try:
             pending = set(futures)
             while pending:

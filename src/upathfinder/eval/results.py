@@ -127,6 +127,11 @@ class PlannerRun:
         return self.predict_s + self.search_s
 
 
+def _h_base(moves) -> str:
+    """The keep rule's heuristic as the tables write it: ``h_oct``, or ``h_manhattan`` on a 4-connected suite."""
+    return "h_oct" if moves.connectivity == 8 else "h_manhattan"
+
+
 def _pct(x: float | None, digits: int = 2) -> str:
     return "n/a" if x is None else f"{100.0 * x:.{digits}f}"
 
@@ -217,7 +222,7 @@ class EvalResult:
         s = self.suite
         out = {
             "suite": {"path": self.suite_path, "n": len(s), "kept": int(np.count_nonzero(self.kept)),
-                      "diagonal": s.diagonal},
+                      **s.moves.to_json()},
             "planners": {name: self.summary(name) for name in self.names},
             "suite_info": {"seed": s.seed, "generator_version": s.generator_version, "shape": list(s.shape),
                            "topologies": list(s.topologies),
@@ -267,8 +272,8 @@ class EvalResult:
     def _header_line(self) -> str:
         k = int(np.count_nonzero(self.kept))
         return (f"suite {self.suite_path}: {len(self.suite)} tasks, {k} kept, {len(self.suite) - k} dropped "
-                f"(kept: A* found a path, start != goal, A* cost >= 1.05 h_oct), {self.suite.shape[0]}x"
-                f"{self.suite.shape[1]}, diagonal {self.suite.diagonal}; device {self.device_label}, "
+                f"(kept: A* found a path, start != goal, A* cost >= 1.05 {_h_base(self.suite.moves)}), "
+                f"{self.suite.shape[0]}x{self.suite.shape[1]}, {self.suite.moves}; device {self.device_label}, "
                 f"batch {self.batch_size}, {self.workers} search worker(s); ratios vs A* in % (100 = A*)")
 
     def _note(self) -> str:

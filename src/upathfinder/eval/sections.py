@@ -22,7 +22,7 @@ from upathfinder.eval.labels import (
     planner_label,
     verdict_text,
 )
-from upathfinder.eval.results import EvalResult, _md_table, _pct, _pm, machine_info
+from upathfinder.eval.results import EvalResult, _h_base, _md_table, _pct, _pm, machine_info
 from upathfinder.eval.timing import _meta, _recipe_text, _runtime_text, _stem, _trained_size
 from upathfinder.planners import AStarPlanner, LearnedPlanner, Planner
 from upathfinder.scoring import FRONTIER_WEIGHTS, verdict
@@ -73,9 +73,9 @@ def _fig1(result: EvalResult, plist: list[Planner], out: Path) -> tuple[str | No
     for p in rows_p:
         # one heuristic call for all pictured tasks (a network call per task costs seconds on a CPU);
         # then the same search as Planner.plan, keeping the closed set for the picture
-        heur = p.heuristics(s.maps[picked], s.goals[picked], s.diagonal, len(picked))
+        heur = p.heuristics(s.maps[picked], s.goals[picked], s.moves, len(picked))
         rows.append((planner_label(p.name), [astar(g, st, go, heuristic=None if heur is None else heur[k],
-                                                   weight=p.weight, diagonal=s.diagonal)
+                                                   weight=p.weight, diagonal=s.moves)
                                              for k, (g, st, go, _) in enumerate(tasks)]))
     figures.searches(out / "searches.png", tasks, rows)
     return "searches.png", [f"{t} task {i}" for t, i in zip(result.topologies[:5], picked, strict=False)]
@@ -138,8 +138,8 @@ class _Doc:
                  f"Written {r.date} by `upathfinder report`. Every number below comes from this run; the same "
                  "numbers are in [eval.json](eval.json) (ratios there are fractions, 1.0 = A*).", "",
                  "## Setup", "",
-                 f"- **Suite**: `{Path(r.suite_path).name}`; {len(s)} tasks, {kept} kept by the 1.05 h_oct rule "
-                 f"({len(s) - kept} dropped); {s.shape[0]}x{s.shape[1]}, diagonal `{s.diagonal}`, "
+                 f"- **Suite**: `{Path(r.suite_path).name}`; {len(s)} tasks, {kept} kept by the 1.05 "
+                 f"{_h_base(s.moves)} rule ({len(s) - kept} dropped); {s.shape[0]}x{s.shape[1]}, `{s.moves}`, "
                  f"seed {s.seed}, generator version {s.generator_version}.",
                  f"- **Topologies** (tasks): {topo}.",
                  f"- **Code**: upathfinder {m['upathfinder']}, commit {m['commit'] or 'unknown (not a git checkout)'}.",

@@ -7,8 +7,9 @@ Keys (the first five are required; a hand-written file with just those is valid)
 ``starts``          (N, 2) int64   (row, col)
 ``goals``           (N, 2) int64   (row, col)
 ``topology``        (N,) str       topology (generator or map) name of each task
-``cost``            (N,) float64   optimal cost under ``diagonal``
-``diagonal``        () str         ``squeeze`` (default), ``cut`` or ``nocut``
+``cost``            (N,) float64   optimal cost under the move rule (``diagonal``, ``connectivity``)
+``diagonal``        () str         ``squeeze`` (default), ``cut`` or ``nocut`` (ignored when 4-connected)
+``connectivity``    () int64       8 (default) or 4 (written only when 4)
 ``seed``            () int64       build seed (optional)
 ``generator_version`` () str       upathfinder.maps.GENERATOR_VERSION at build time (optional)
 =================== ============== ====================================================
@@ -27,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from upathfinder.core.grid import Diagonal
+from upathfinder.core.grid import Diagonal, Moves, check_connectivity
 from upathfinder.errors import FormatError, InputError
 from upathfinder.io.atomic import atomic_open
 
@@ -92,6 +93,11 @@ def _validate(arrays: dict[str, object], where: str, err: type[Exception]) -> di
         out["diagonal"] = Diagonal.parse(_scalar(diag, str)).value
     except (InputError, TypeError, ValueError) as exc:
         raise _fail(err, where, "diagonal", str(exc)) from None
+    conn = arrays.get("connectivity", 8)
+    try:
+        out["connectivity"] = check_connectivity(_scalar(conn, int))
+    except (InputError, TypeError, ValueError) as exc:
+        raise _fail(err, where, "connectivity", str(exc)) from None
     for key, kind in (("seed", int), ("generator_version", str)):
         value = arrays.get(key)
         if value is not None:
@@ -137,6 +143,7 @@ class Suite:
     diagonal: str = Diagonal.SQUEEZE.value
     seed: int | None = None
     generator_version: str | None = None
+    connectivity: int = 8
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -146,6 +153,11 @@ class Suite:
 
     def __len__(self) -> int:
         return int(self.maps.shape[0])
+
+    @property
+    def moves(self) -> Moves:
+        """The move rule the stored costs are optimal under (what every evaluation of the suite searches)."""
+        return Moves(self.diagonal, self.connectivity)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -173,7 +185,7 @@ class Suite:
         if ((idx < 0) | (idx >= len(self))).any():
             raise InputError(f"task index out of range 0..{len(self) - 1}")
         return Suite(self.maps[idx], self.starts[idx], self.goals[idx], self.topology[idx], self.cost[idx],
-                     self.diagonal, self.seed, self.generator_version)
+                     self.diagonal, self.seed, self.generator_version, self.connectivity)
 
     def select(self, per_topology: int | None = None,
                topologies: list[str] | tuple[str, ...] | None = None, from_end: bool = False) -> Suite:
@@ -215,6 +227,8 @@ class Suite:
             out["seed"] = np.array(self.seed, dtype=np.int64)
         if self.generator_version is not None:
             out["generator_version"] = np.array(self.generator_version)
+        if self.connectivity != 8:  # absent = 8: the files of 8-connected suites stay byte for byte as before
+            out["connectivity"] = np.array(self.connectivity, dtype=np.int64)
         return out
 
 
@@ -275,7 +289,7 @@ def load_suite(path: str | os.PathLike) -> Suite:
             if key not in files:
                 present = ", ".join(sorted(files)) or "none"
                 raise FormatError(f"{where}: missing key {key!r} (present: {present})")
-        for key in (*REQUIRED_KEYS, "diagonal", "seed", "generator_version"):
+        for key in (*REQUIRED_KEYS, "diagonal", "seed", "generator_version", "connectivity"):
             if key not in files:
                 continue
             try:
