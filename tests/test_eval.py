@@ -167,7 +167,8 @@ def test_json_schema_exact_keys(wall_suite, tmp_path):
     evaluate(wall_suite, ["astar", "wastar:2"], workers=1, progress=False).write_json(out)
     j = json.loads(out.read_text())
     assert {"suite", "planners"} <= set(j)
-    assert set(j["suite"]) == {"path", "n", "kept", "diagonal"}
+    assert set(j["suite"]) == {"path", "n", "kept", "diagonal", "connectivity"}
+    assert (j["suite"]["diagonal"], j["suite"]["connectivity"]) == ("squeeze", 8)
     assert list(j["planners"]) == ["astar", "wastar:2"]
     for entry in j["planners"].values():
         assert set(entry) == {"all", "per_topology"}
