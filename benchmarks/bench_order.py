@@ -50,7 +50,7 @@ def batch_runner(K, grids, starts, goals, extra=()):
     bits = K.key_bits(H * W)
 
     def run():
-        K.astar_batch_kernel(blocked, starts, goals, 0, np.zeros((1, 1)), 1.0, 0, False, H, W, bits, *out)
+        K.astar_batch_kernel(blocked, starts, goals, 0, np.zeros((1, 1)), 1.0, 0, False, H, W, bits, *out, *extra)
         return int(out[1].sum())
     return run
 
@@ -77,7 +77,8 @@ def main() -> None:
         for size, n in ((64, args.tasks), (128, max(100, args.tasks // 4))):
             grids, starts, goals = far_tasks(size, n, 0.3, seed=size)
             variants = {"base kernel": batch_runner(old, grids, starts, goals),
-                        "this kernel": batch_runner(new_kernels, grids, starts, goals),
+                        # this tree's kernel takes the cost rows (None: unit costs) and the heuristic factor too
+                        "this kernel": batch_runner(new_kernels, grids, starts, goals, (None, 1.0)),
                         "astar()": single_runner(grids, starts, goals, False),
                         "astar(record_order=True)": single_runner(grids, starts, goals, True)}
             counts = {name: fn() for name, fn in variants.items()}  # compile, and check they agree

@@ -75,7 +75,8 @@ def test_plan_json_matches_api(small_map, capsys):
     out = json.loads(capsys.readouterr().out)
     ref = upathfinder.astar(grid, (0, 0), (5, 5), weight=2.0, diagonal="nocut")  # a .map: Moving AI's rule
     assert set(out) == {"planner", "found", "cost", "expansions", "expansions_of", "diagonal", "connectivity",
-                        "generated", "predict_s", "search_s", "compile_s", "path"}
+                        "costs", "generated", "predict_s", "search_s", "compile_s", "path"}
+    assert out["costs"] is None  # unit costs
     assert out["diagonal"] == "nocut" and out["expansions_of"] == "cells"
     assert out["planner"] == "wastar:2" and out["predict_s"] >= 0 and out["search_s"] > 0
     assert out["cost"] == ref.cost and out["expansions"] == ref.expansions and out["generated"] == ref.generated

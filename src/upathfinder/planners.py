@@ -21,8 +21,9 @@ from typing import ClassVar
 import numpy as np
 
 from upathfinder.core.astar import BatchResult, astar, astar_batch, check_heuristic, check_weight
+from upathfinder.core.costs import check_costs
 from upathfinder.core.dijkstra import dijkstra_batch, learned_heuristic
-from upathfinder.core.flowfield import descend, descend_batch
+from upathfinder.core.flowfield import descend, descend_batch, flow_field
 from upathfinder.core.focal import bounded_astar, bounded_batch, check_bound, focal_batch, focal_search
 from upathfinder.core.grid import Diagonal, Moves, check_cell, check_grid, octile_batch
 from upathfinder.core.jps import check_jps, jps, jps_batch
@@ -113,10 +114,16 @@ class Planner:
     expands: ClassVar[str] = "cells"
     #: Grid connectivities the planner searches (4 too: ``astar``, ``wastar:W``, ``oracle``, ``flowfield``).
     connectivities: ClassVar[tuple[int, ...]] = (8,)
+    #: Whether the planner plans on a per-cell cost grid (:mod:`upathfinder.core.costs`): ``astar``, ``wastar:W``
+    #: and ``flowfield``; the learned planners (their nets model unit costs), ``oracle``, ``jps``, ``bounded`` and
+    #: ``focal`` refuse one.
+    takes_costs: ClassVar[bool] = False
 
-    def check_rules(self, diagonal: Moves | Diagonal | str, connectivity: int | None = None) -> None:
+    def check_rules(self, diagonal: Moves | Diagonal | str, connectivity: int | None = None, *,
+                    costs: bool = False) -> None:
         """Refuse a move rule (a :class:`~upathfinder.core.grid.Moves`, or a diagonal rule and a connectivity)
-        this planner cannot search, with one line, before any work.
+        this planner cannot search, or a cost grid (``costs``: one is given) it cannot plan on, with one line,
+        before any work.
 
         Example:
             >>> get_planner("upath").check_rules("squeeze", 4)  # doctest: +ELLIPSIS
@@ -129,6 +136,10 @@ class Planner:
             why = " (its network models 8-connected costs)" if self.learned else ""
             raise InputError(f"planner {self.name!r} searches 8-connected grids only{why}; connectivity 4 is for "
                              "astar, wastar:W, oracle and flowfield")
+        if costs and not self.takes_costs:
+            why = " (its network models unit costs)" if self.learned else ""
+            raise InputError(f"planner {self.name!r} plans on unit costs only{why}; a cost grid is for astar, "
+                             "wastar:W and flowfield")
 
     def heuristics(self, grids: np.ndarray, goals: np.ndarray, moves: Moves | Diagonal | str,
                    batch_size: int = 32) -> np.ndarray | None:
@@ -182,17 +193,20 @@ class Planner:
         return ("object", id(self))
 
     def search(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int], heuristic: np.ndarray | None,
-               diagonal: Moves | Diagonal | str, record_order: bool = False) -> SearchResult:
+               diagonal: Moves | Diagonal | str, record_order: bool = False,
+               costs: np.ndarray | None = None) -> SearchResult:
         """One search with a heuristic map from :meth:`heuristics` (full result: path, closed set; the expansion
-        order on request)."""
+        order on request); ``costs``: a cost grid (planners whose ``takes_costs`` is True)."""
         return astar(grid, start, goal, heuristic=heuristic, weight=self.weight, diagonal=diagonal,
-                     record_order=record_order)
+                     record_order=record_order, costs=costs)
 
     def prepare(self, grid: np.ndarray, goal: Sequence[int],
-                diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE) -> PreparedGoal:
+                diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, *,
+                costs: np.ndarray | None = None) -> PreparedGoal:
         """Compute the heuristic of one (map, goal) once, for any number of starts; ``diagonal``: the move rule, a
         :class:`~upathfinder.core.grid.Moves` or a diagonal rule name (default ``squeeze``, the API's rule; Moving
-        AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
+        AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule"); ``costs``: None, or a cost grid (H, W) for the
+        planners that take one (:attr:`takes_costs`; :mod:`upathfinder.core.costs`).
 
         Example:
             >>> g = np.zeros((8, 8), bool)
@@ -201,27 +215,40 @@ class Planner:
             [7, 7]
             >>> get_planner("astar").prepare(g, (7, 7), Moves(connectivity=4)).plan((0, 0)).cost
             14.0
+            >>> get_planner("astar").prepare(g, (7, 7), costs=np.full((8, 8), 2.0)).plan((7, 0)).cost
+            14.0
         """
         moves = Moves.of(diagonal)
-        self.check_rules(moves)
+        self.check_rules(moves, costs=costs is not None)
         grid = check_grid(grid)
+        if costs is not None:
+            costs = check_costs(costs, grid.shape)
         t = check_cell(grid, goal, "goal")
-        h = self.heuristics(grid[None], np.array([t], dtype=np.int64), moves, 1)
-        return PreparedGoal(self, grid, t, moves, None if h is None else h[0])
+        return PreparedGoal(self, grid, t, moves, self._goal_heuristic(grid, t, moves, costs), costs)
+
+    def _goal_heuristic(self, grid: np.ndarray, goal: tuple[int, int], moves: Moves,
+                        costs: np.ndarray | None) -> np.ndarray | None:
+        """The heuristic map :meth:`prepare` keeps for one goal (None = the built-in one, scaled on a cost grid)."""
+        h = self.heuristics(grid[None], np.array([goal], dtype=np.int64), moves, 1)
+        return None if h is None else h[0]
 
     def plan(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
-             diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, record_order: bool = False) -> SearchResult:
+             diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, record_order: bool = False, *,
+             costs: np.ndarray | None = None) -> SearchResult:
         """Solve one task and return the full result (path, closed set; the expansion order on request);
         ``diagonal``: the move rule, a :class:`~upathfinder.core.grid.Moves` or a diagonal rule name (default
-        ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule")."""
+        ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule"); ``costs``:
+        None or a cost grid, as for :meth:`prepare`."""
         grid = check_grid(grid)
         check_cell(grid, start, "start")  # before the heuristic: a bad start must not cost a network call
-        return self.prepare(grid, goal, diagonal).plan(start, record_order=record_order)
+        return self.prepare(grid, goal, diagonal, costs=costs).plan(start, record_order=record_order)
 
     def plan_timed(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
-                   diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE) -> tuple[SearchResult, float, float]:
-        """``plan`` plus its two phases' wall times: ``(result, predict_s, search_s)``; ``diagonal`` as for
-        ``plan`` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule").
+                   diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, *,
+                   costs: np.ndarray | None = None) -> tuple[SearchResult, float, float]:
+        """``plan`` plus its two phases' wall times: ``(result, predict_s, search_s)``; ``diagonal`` and ``costs``
+        as for ``plan`` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md,
+        "Diagonal rule").
 
         ``predict_s`` is the heuristic phase (the network for learned planners, h* for ``oracle``, ~0 for
         octile); loading a model, building the backend and loading the compiled kernels are not in them
@@ -235,10 +262,10 @@ class Planner:
         """
         grid = check_grid(grid)
         check_cell(grid, start, "start")  # before the heuristic: a bad start must not cost a network call
-        self.check_rules(diagonal)  # before the warm-up: a refused rule must not cost a model load
+        self.check_rules(diagonal, costs=costs is not None)  # before the warm-up: a refusal costs no model load
         self.warm_up(diagonal)
         t0 = time.perf_counter()
-        prepared = self.prepare(grid, goal, diagonal)
+        prepared = self.prepare(grid, goal, diagonal, costs=costs)
         t1 = time.perf_counter()
         r = prepared.plan(start)
         return r, t1 - t0, time.perf_counter() - t1
@@ -289,10 +316,11 @@ class Planner:
         return ()
 
     def plan_many(self, grid: np.ndarray, goal: Sequence[int], starts: Sequence[Sequence[int]],
-                  diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE) -> list[SearchResult]:
+                  diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, *,
+                  costs: np.ndarray | None = None) -> list[SearchResult]:
         """Solve many starts to one goal with one heuristic computation (one network call); ``diagonal``: the
         move rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``: docs/ARCHITECTURE.md, "Diagonal
-        rule").
+        rule"); ``costs``: None or a cost grid, as for :meth:`prepare`.
 
         Example:
             >>> g = np.zeros((8, 8), bool)
@@ -302,7 +330,7 @@ class Planner:
         grid = check_grid(grid)
         for j, s in enumerate(starts):
             check_cell(grid, s, f"start {j}")
-        prepared = self.prepare(grid, goal, diagonal)
+        prepared = self.prepare(grid, goal, diagonal, costs=costs)
         return [prepared.plan(s) for s in starts]
 
 
@@ -315,18 +343,23 @@ class PreparedGoal:
     goal: tuple[int, int]
     moves: Moves
     heuristic: np.ndarray | None = field(repr=False)
+    costs: np.ndarray | None = field(default=None, repr=False)
 
     def plan(self, start: Sequence[int], record_order: bool = False) -> SearchResult:
         """Solve from ``start`` to the prepared goal (no heuristic computation)."""
+        # costs only when there are some: a subclass's own ``search`` written before cost grids still works
+        kw = {} if self.costs is None else {"costs": self.costs}
         return self.planner.search(self.grid, start, self.goal, self.heuristic, self.moves,
-                                   record_order=record_order)
+                                   record_order=record_order, **kw)
 
 
 @dataclass
 class AStarPlanner(Planner):
-    """A* (weight 1) or Weighted A* with the octile heuristic (Manhattan on a 4-connected grid)."""
+    """A* (weight 1) or Weighted A* with the octile heuristic (Manhattan on a 4-connected grid; times the smallest
+    cost on a cost grid)."""
 
     connectivities: ClassVar[tuple[int, ...]] = (4, 8)
+    takes_costs: ClassVar[bool] = True
 
 
 @dataclass
@@ -343,9 +376,9 @@ class JPSPlanner(Planner):
 
     expands: ClassVar[str] = "jump points"
 
-    def check_rules(self, diagonal, connectivity=None):
+    def check_rules(self, diagonal, connectivity=None, *, costs=False):
         check_jps(diagonal)
-        super().check_rules(diagonal, connectivity)
+        super().check_rules(diagonal, connectivity, costs=costs)
 
     def kernel(self) -> SearchSpec:
         return SearchSpec("jps")
@@ -353,7 +386,7 @@ class JPSPlanner(Planner):
     def warm_up(self, diagonal: Moves | Diagonal | str = Diagonal.NOCUT) -> float:
         return super().warm_up(Diagonal.NOCUT)  # its one rule, whatever the caller plans with
 
-    def search(self, grid, start, goal, heuristic, diagonal, record_order=False):
+    def search(self, grid, start, goal, heuristic, diagonal, record_order=False, costs=None):
         return jps(grid, start, goal, diagonal=diagonal, record_order=record_order)
 
 
@@ -384,15 +417,21 @@ class FlowFieldPlanner(OraclePlanner):
     """
 
     expands: ClassVar[str] = "cells settled by the backward search"
+    takes_costs: ClassVar[bool] = True
 
     def kernel(self) -> SearchSpec:
         return SearchSpec("descend")
 
-    def search(self, grid, start, goal, heuristic, diagonal, record_order=False):
+    def _goal_heuristic(self, grid, goal, moves, costs):
+        if costs is None:
+            return super()._goal_heuristic(grid, goal, moves, costs)
+        return flow_field(grid, goal, moves, costs=costs)
+
+    def search(self, grid, start, goal, heuristic, diagonal, record_order=False, costs=None):
         # a descent expands nothing in order: ``order`` stays None (the viewer draws the settled cells)
         if heuristic is None:
-            heuristic = self.heuristics(grid[None], np.array([goal], dtype=np.int64), diagonal)[0]
-        return descend(grid, heuristic, start, goal, diagonal)
+            heuristic = self._goal_heuristic(grid, tuple(goal), Moves.of(diagonal), costs)
+        return descend(grid, heuristic, start, goal, diagonal, costs=costs)
 
 
 @dataclass
@@ -550,7 +589,7 @@ class BoundedPlanner(GuidedPlanner):
     def kernel(self) -> SearchSpec:
         return SearchSpec("bounded", bound=float(self.bound))
 
-    def search(self, grid, start, goal, heuristic, diagonal, record_order=False):
+    def search(self, grid, start, goal, heuristic, diagonal, record_order=False, costs=None):
         return bounded_astar(grid, start, goal, heuristic, bound=self.bound, diagonal=diagonal,
                              record_order=record_order)
 
@@ -564,7 +603,7 @@ class FocalPlanner(GuidedPlanner):
     def kernel(self) -> SearchSpec:
         return SearchSpec("focal", bound=float(self.bound), key=self.key)
 
-    def search(self, grid, start, goal, heuristic, diagonal, record_order=False):
+    def search(self, grid, start, goal, heuristic, diagonal, record_order=False, costs=None):
         # The focal kernel keeps no expansion order: the result's ``order`` stays None (the viewer then
         # draws the closed set without a replay).
         return focal_search(grid, start, goal, heuristic, bound=self.bound, key=self.key, diagonal=diagonal)

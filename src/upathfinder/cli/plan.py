@@ -28,7 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "with one heuristic computation (--json: a list). The diagonal "
                                    "rule is Moving AI's (nocut, the format's own) unless --diagonal says "
                                    "otherwise; every output names it (--json: keys diagonal, connectivity; "
-                                   "diagonal is null when 4-connected).")
+                                   "diagonal is null when 4-connected). --costs FILE.npy or --terrain-costs "
+                                   "LEGEND plan on per-cell costs (a move costs its length times the cost of the "
+                                   "cell it enters; --json key costs names the source, null for unit costs).")
     p.add_argument("map", help="Moving AI .map file")
     starts = p.add_mutually_exclusive_group(required=True)
     starts.add_argument("--start", type=cell, help="start cell ROW,COL")
@@ -39,6 +41,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"{planner_help()} (default astar); W, B >= 1, WEIGHTS = a shipped name or a .safetensors path")
     add_diagonal(p, default=None)
     add_connectivity(p, what="; 4 is for astar, wastar:W, oracle and flowfield")
+    costs = p.add_mutually_exclusive_group()
+    costs.add_argument("--costs", metavar="FILE.npy",
+                       help="per-cell costs: a float .npy array of the map's shape, values >= 1, inf = blocked "
+                            "(astar, wastar:W and flowfield)")
+    costs.add_argument("--terrain-costs", metavar="LEGEND",
+                       help="read the map's terrain letters as costs, e.g. S=2,W=inf,T=3 (letters . G S T W; a "
+                            "finite cost makes T or W passable; unlisted letters keep the unit-cost reading)")
     p.add_argument("--json", action="store_true", help="print JSON to stdout (a list with --starts)")
     p.add_argument("--png", help="write a picture (with --start): expanded cells (magenta), path (green)")
     p.add_argument("--device", default="cpu", help="device for learned planners (cpu | cuda)")
@@ -85,31 +94,41 @@ def run(args: argparse.Namespace) -> int:
     input_file(args.map, "MAP")
     if args.starts is not None:
         input_file(args.starts, "--starts")
+    if args.costs is not None:
+        input_file(args.costs, "--costs")
     from upathfinder.errors import InputError
-    from upathfinder.io.movingai import MAP_RULE, read_map
+    from upathfinder.io.movingai import MAP_RULE
     from upathfinder.planners import get_planner
 
     moves = moves_of(args, MAP_RULE.value)
-    grid = read_map(args.map)
+    legend = None
+    if args.terrain_costs is not None:
+        from upathfinder.io.movingai import parse_terrain_costs
+
+        legend = parse_terrain_costs(args.terrain_costs)
     planner = get_planner(args.planner, device=args.device, backend=args.backend)
-    planner.check_rules(moves)
+    planner.check_rules(moves, costs=args.costs is not None or legend is not None)
+    grid, costs, source = _read_grid(args.map, args.costs, legend, args.terrain_costs)
+    said = f"{moves}" + (f"; costs {source}" if source else "")
+    kw = {"costs": costs}
     if args.starts is not None:
         if args.png:
             raise InputError("--png draws one search: use it with --start, not --starts")
         starts = read_starts(args.starts)
-        results = planner.plan_many(grid, args.goal, starts, diagonal=moves)
+        results = planner.plan_many(grid, args.goal, starts, diagonal=moves, **kw)
         if args.json:
-            json.dump([{"start": list(s), **r.to_json(), "expansions_of": planner.expands, **moves.to_json()}
+            json.dump([{"start": list(s), **r.to_json(), "expansions_of": planner.expands, **moves.to_json(),
+                        "costs": source}
                        for s, r in zip(starts, results, strict=True)], sys.stdout)
             sys.stdout.write("\n")
             return 0
         for s, r in zip(starts, results, strict=True):
             print(f"{s[0]},{s[1]}: " + _line(r, planner.expands))
         print(f"{args.planner}: {len(starts)} starts to {args.goal[0]},{args.goal[1]}, one heuristic computation, "
-              f"{sum(r.found for r in results)} found; {moves}")
+              f"{sum(r.found for r in results)} found; {said}")
         return 0
     compile_s = planner.warm_up(moves)  # untimed: kernels, weights, backend (reported on its own as compile_s)
-    result, predict_s, search_s = planner.plan_timed(grid, args.start, args.goal, diagonal=moves)
+    result, predict_s, search_s = planner.plan_timed(grid, args.start, args.goal, diagonal=moves, **kw)
     if args.png:
         from upathfinder.viz import save_search_png
 
@@ -118,12 +137,35 @@ def run(args: argparse.Namespace) -> int:
                         diagonal=moves.diagonal.value if moves.connectivity == 8 else "none (4-connected)")
     if args.json:
         json.dump({**result.to_json(args.planner, predict_s, search_s, compile_s), "expansions_of": planner.expands,
-                   **moves.to_json()}, sys.stdout)
+                   **moves.to_json(), "costs": source}, sys.stdout)
         sys.stdout.write("\n")
         return 0
-    print(f"{args.planner}: {_line(result, planner.expands)}; {moves}; wall time: predict {1e3 * predict_s:.3f} ms, "
+    print(f"{args.planner}: {_line(result, planner.expands)}; {said}; wall time: predict {1e3 * predict_s:.3f} ms, "
           f"search {1e3 * search_s:.3f} ms (untimed warm-up before them: {1e3 * compile_s:.0f} ms)")
     return 0
+
+
+def _read_grid(map_path: str, costs_path: str | None, legend: dict | None, legend_text: str | None):
+    """The map, its cost grid (None: unit costs) and what the outputs call the costs' source."""
+    import numpy as np
+
+    from upathfinder.core.costs import check_costs
+    from upathfinder.errors import FormatError
+    from upathfinder.io.movingai import read_map, terrain_costs
+
+    if legend is not None:
+        grid, costs = terrain_costs(map_path, legend)
+        return grid, costs, f"terrain {legend_text.replace(' ', '')}"
+    grid = read_map(map_path)
+    if costs_path is None:
+        return grid, None, None
+    try:
+        costs = np.load(costs_path, allow_pickle=False)
+    except Exception as e:  # noqa: BLE001 - a pickle, a truncated header, not numpy at all: not a cost grid
+        raise FormatError(f"{costs_path}: not a readable .npy array ({type(e).__name__}: {e})") from None
+    if not isinstance(costs, np.ndarray):
+        raise FormatError(f"{costs_path}: a .npz archive, not one .npy cost array")
+    return grid, check_costs(costs, grid.shape, costs_path), costs_path
 
 
 def _count(result, expands: str) -> str:

@@ -5,6 +5,10 @@ The A* OPEN list is an indexed binary heap (decrease-key) on the exact key (q(f)
 q(x) = round(x * 2**20); ordering by the flat index is ordering by (row, col).
 The move code ``diag`` is the diagonal rule's (0 squeeze, 1 cut, 2 nocut) or 3 for a 4-connected grid (no
 diagonal moves; the built-in heuristic is then the Manhattan distance).
+Per-cell costs (:mod:`upathfinder.core.costs`): with a cost row ``carr`` a move costs its length times ``carr`` at
+the cell it enters and the built-in heuristic is scaled by ``hscale`` (the smallest cost). ``carr=None`` is the
+unit-cost path: numba compiles a separate specialisation for a None argument and prunes every ``carr is not
+None`` branch from it, so that machine code is the unit-cost search as it was, with no test left in its loops.
 Per-call buffers are reset by stamping (a buffer entry is valid only when its stamp equals the call's), so
 solving many tasks never clears arrays.
 """
@@ -184,7 +188,7 @@ def alloc_workspace(cells):
 
 @njit(cache=True)
 def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
-                 g, seen, closed, parent, pos, k1, k2, node, stamp, order, record):
+                 g, seen, closed, parent, pos, k1, k2, node, stamp, order, record, carr, hscale):
     """One A* search. Returns (found, cost, expansions, generated); fills g/parent/closed under ``stamp``.
 
     With ``record`` the flat index of the j-th expanded node is written to ``order[j]`` while j < len(order)
@@ -192,12 +196,15 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
 
     OPEN is an indexed binary heap (decrease-key, one entry per node) on k1 = q(f) and
     k2 = -q(g) * 2**bits + index, which orders exactly like (q(f), -q(g), row, col).
-    hmode 0: octile heuristic computed on the fly; 1: per-cell values in ``harr`` (inf = prune the cell).
+    hmode 0: octile heuristic computed on the fly (times ``hscale``); 1: per-cell values in ``harr`` (inf = prune
+    the cell). ``carr``: the per-cell costs, or None (module docstring).
     """
     gr = t // W
     gc = t % W
     if hmode == 0:
         h0 = _base_h(s // W, s % W, gr, gc, diag)
+        if carr is not None:
+            h0 = hscale * h0
     else:
         h0 = harr[s]
     _open_start(g, seen, parent, k1, k2, node, pos, s, _q(weight * h0), stamp)
@@ -219,7 +226,10 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
             if not _move_ok(blocked, H, W, r, c, nr, nc, k, diag):
                 continue
             v = nr * W + nc
-            gv = gu + (1.0 if k < 4 else SQRT2)
+            step = 1.0 if k < 4 else SQRT2
+            if carr is not None:
+                step = step * carr[v]
+            gv = gu + step
             in_open = False
             if seen[v] == stamp:
                 if gv >= g[v]:
@@ -232,6 +242,8 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
                     in_open = True
             if hmode == 0:
                 hv = _base_h(nr, nc, gr, gc, diag)
+                if carr is not None:
+                    hv = hscale * hv
             else:
                 hv = harr[v]
                 if hv == np.inf:
@@ -271,8 +283,9 @@ def new_workspace(cells: int):
 
 @njit(cache=True)
 def astar_batch_kernel(blocked, starts, goals, hmode, harr, weight, diag, reopen, H, W, bits,
-                       out_cost, out_exp, out_gen, out_found):
-    """Solve N tasks: blocked (M, H*W) with M in {1, N}; harr (K, H*W) with K in {1, N}."""
+                       out_cost, out_exp, out_gen, out_found, carr, hscale):
+    """Solve N tasks: blocked (M, H*W) with M in {1, N}; harr (K, H*W) with K in {1, N}; carr None (unit costs) or
+    (C, H*W) with C in {1, M} (its row follows the map's)."""
     g, seen, closed, parent, pos, k1, k2, node = alloc_workspace(H * W)
     no_order = np.empty(0, dtype=np.int64)
     nm = blocked.shape[0]
@@ -282,9 +295,14 @@ def astar_batch_kernel(blocked, starts, goals, hmode, harr, weight, diag, reopen
         hrow = harr[j if nh > 1 else 0]
         s = starts[j, 0] * W + starts[j, 1]
         t = goals[j, 0] * W + goals[j, 1]
-        found, cost, ex, gen = astar_kernel(b, H, W, s, t, hmode, hrow, weight, diag, reopen, bits,
-                                            g, seen, closed, parent, pos, k1, k2, node, j + 1,
-                                            no_order, False)
+        if carr is None:
+            found, cost, ex, gen = astar_kernel(b, H, W, s, t, hmode, hrow, weight, diag, reopen, bits,
+                                                g, seen, closed, parent, pos, k1, k2, node, j + 1,
+                                                no_order, False, None, 1.0)
+        else:
+            found, cost, ex, gen = astar_kernel(b, H, W, s, t, hmode, hrow, weight, diag, reopen, bits,
+                                                g, seen, closed, parent, pos, k1, k2, node, j + 1,
+                                                no_order, False, carr[j if carr.shape[0] > 1 else 0], hscale)
         out_cost[j] = cost
         out_exp[j] = ex
         out_gen[j] = gen
@@ -292,8 +310,10 @@ def astar_batch_kernel(blocked, starts, goals, hmode, harr, weight, diag, reopen
 
 
 @njit(cache=True)
-def dijkstra_kernel(blocked, H, W, t, diag, dist, hk, hi):
-    """Backward Dijkstra from t over free cells; fills ``dist`` (inf where unreachable)."""
+def dijkstra_kernel(blocked, H, W, t, diag, dist, hk, hi, carr):
+    """Backward Dijkstra from t over free cells; fills ``dist`` (inf where unreachable). With a cost row ``carr``
+    (not None) the move from a neighbour into the settled cell u costs its length times ``carr[u]`` (the cell it
+    enters)."""
     dist[:] = np.inf
     dist[t] = 0.0
     hk[0] = 0.0
@@ -333,7 +353,10 @@ def dijkstra_kernel(blocked, H, W, t, diag, dist, hk, hi):
             if not _move_ok(blocked, H, W, r, c0, nr, nc, k, diag):
                 continue
             v = nr * W + nc
-            dv = d + (1.0 if k < 4 else SQRT2)
+            step = 1.0 if k < 4 else SQRT2
+            if carr is not None:
+                step = step * carr[u]
+            dv = d + step
             if dv < dist[v]:
                 dist[v] = dv
                 j = n
@@ -351,14 +374,19 @@ def dijkstra_kernel(blocked, H, W, t, diag, dist, hk, hi):
 
 
 @njit(cache=True)
-def dijkstra_batch_kernel(blocked, goals, H, W, diag, out):
+def dijkstra_batch_kernel(blocked, goals, H, W, diag, out, carr):
+    """Backward Dijkstra for N goals: blocked (M, H*W) with M in {1, N}; carr None or (C, H*W) with C in {1, M}."""
     cells = H * W
     hk = np.empty(8 * cells + 8, dtype=np.float64)
     hi = np.empty(8 * cells + 8, dtype=np.int64)
     nm = blocked.shape[0]
     for j in range(goals.shape[0]):
         t = goals[j, 0] * W + goals[j, 1]
-        dijkstra_kernel(blocked[j if nm > 1 else 0], H, W, t, diag, out[j], hk, hi)
+        if carr is None:
+            dijkstra_kernel(blocked[j if nm > 1 else 0], H, W, t, diag, out[j], hk, hi, None)
+        else:
+            dijkstra_kernel(blocked[j if nm > 1 else 0], H, W, t, diag, out[j], hk, hi,
+                            carr[j if carr.shape[0] > 1 else 0])
 
 
 @njit(cache=True)

@@ -1,4 +1,5 @@
-"""A* and Weighted A* on 8-connected grids, exact and reproducible (see docs/ARCHITECTURE.md)."""
+"""A* and Weighted A* on 8- or 4-connected grids, unit or per-cell costs, exact and reproducible (see
+docs/ARCHITECTURE.md)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from upathfinder.core._lazy import kernels as K
+from upathfinder.core.costs import kernel_costs
 from upathfinder.core.grid import Diagonal, Moves, check_cell, check_grid, move_code
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
@@ -33,16 +35,19 @@ def _workspace(cells: int, factory=None):
     return ws[0], ws[1]
 
 
-def _key_bits(grids: np.ndarray) -> int:
-    """Index bits of the packed heap key, after checking that q(g) of any path fits beside them."""
+def _key_bits(grids: np.ndarray, rows: np.ndarray | None = None) -> int:
+    """Index bits of the packed heap key, after checking that q(g) of any path fits beside them (``rows``: the
+    cost rows of :func:`kernel_costs`, whose largest value scales the longest path's cost)."""
     h, w = grids.shape[-2:]
     cells = h * w
     bits = K.key_bits(cells)
     free = cells - int(np.count_nonzero(grids)) if grids.ndim == 2 else int((~grids).sum(axis=(1, 2)).max())
-    # A simple path visits each free cell at most once, so g <= sqrt(2) * free cells.
-    if (free * 1.4142135623730951 + 1.0) * K.QSCALE * (1 << bits) >= 2.0**62:
-        raise InputError(f"grid of {h}x{w} with {free} free cells is too large for "
-                         "exact tie keys (limit about 2^21 cells)")
+    # A simple path visits each free cell at most once, so g <= sqrt(2) * free cells * the largest cost.
+    top = 1.0 if rows is None or not rows.size else float(rows.max())
+    if (free * 1.4142135623730951 * top + 1.0) * K.QSCALE * (1 << bits) >= 2.0**62:
+        what = f" and costs up to {top:g}" if top > 1.0 else ""
+        raise InputError(f"grid of {h}x{w} with {free} free cells{what} is too large for "
+                         "exact tie keys (limit about 2^21 cells times the largest cost)")
     return bits
 
 
@@ -110,7 +115,7 @@ def check_heuristic(heuristic: object, shape: tuple[int, ...], name: str = "heur
 
 def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuristic: np.ndarray | None = None,
           weight: float = 1.0, diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE, reopen: bool = False,
-          record_order: bool = False, connectivity: int | None = None) -> SearchResult:
+          record_order: bool = False, connectivity: int | None = None, costs: np.ndarray | None = None) -> SearchResult:
     """Solve one task with A* (weight 1) or Weighted A* (f = g + weight·h).
 
     Args:
@@ -125,6 +130,9 @@ def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuris
         record_order: also return the expanded cells in expansion order (``SearchResult.order``).
         connectivity: 8 or 4 (straight moves only: the diagonal rule does not apply and the built-in heuristic is
             the Manhattan distance); None (default): 8, or the connectivity of a ``Moves`` given as ``diagonal``.
+        costs: None (unit costs) or a cost grid (H, W): values >= 1, inf = blocked; a move costs its length times
+            the cost of the cell it enters, and the built-in heuristic is scaled by the smallest cost
+            (:mod:`upathfinder.core.costs`).
 
     Returns:
         SearchResult; an unreachable goal gives ``found=False`` and ``cost=inf``.
@@ -137,8 +145,11 @@ def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuris
         (4.0, [(0, 0), (0, 1), (0, 2), (1, 2), (2, 2)])
         >>> astar(g, (0, 0), (0, 2), record_order=True).order.tolist()
         [[0, 0], [0, 1]]
+        >>> c = np.ones((3, 3)); c[0, 1] = 5.0  # a swamp on the straight way: around it costs 2 + 2 sqrt(2)
+        >>> round(astar(g, (0, 0), (0, 2), costs=c).cost, 4)
+        4.8284
     """
-    grid = check_grid(grid)
+    grid, rows, hscale = kernel_costs(check_grid(grid), costs)
     s = check_cell(grid, start, "start")
     t = check_cell(grid, goal, "goal")
     w = check_weight(weight)
@@ -150,18 +161,19 @@ def astar(grid: np.ndarray, start: Sequence[int], goal: Sequence[int], *, heuris
     blocked = grid.view(np.uint8).ravel()
     ws, stamp = _workspace(H * W)
     si, ti = s[0] * W + s[1], t[0] * W + t[1]
-    code, bits = move_code(diagonal, connectivity), _key_bits(grid)
+    code, bits = move_code(diagonal, connectivity), _key_bits(grid, rows)
+    crow = None if rows is None else rows[0]
     # Without reopening each cell is closed at most once, so H * W entries always suffice.
     order = np.empty(H * W, dtype=np.int64) if record_order else _NO_ORDER
     found, cost, exp, gen = K.astar_kernel(blocked, H, W, si, ti, hmode, harr, w, code, bool(reopen), bits,
-                                           *ws, stamp, order, bool(record_order))
+                                           *ws, stamp, order, bool(record_order), crow, hscale)
     if record_order and exp > order.shape[0]:
         # A reopening search expanded more nodes than there are cells: the search is deterministic, so
         # running it again with room for all of them gives the same result and the full order.
         ws, stamp = _workspace(H * W)
         order = np.empty(exp, dtype=np.int64)
         found, cost, exp, gen = K.astar_kernel(blocked, H, W, si, ti, hmode, harr, w, code, bool(reopen), bits,
-                                               *ws, stamp, order, True)
+                                               *ws, stamp, order, True, crow, hscale)
     closed, parent = ws[2], ws[3]
     closed_map = (closed == stamp).reshape(H, W)
     if found:
@@ -256,7 +268,8 @@ def batch_buffers(g3: np.ndarray, n: int) -> tuple[np.ndarray, tuple[np.ndarray,
 
 def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heuristics: np.ndarray | None = None,
                 weight: float = 1.0, diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE,
-                reopen: bool = False, connectivity: int | None = None) -> BatchResult:
+                reopen: bool = False, connectivity: int | None = None,
+                costs: np.ndarray | None = None) -> BatchResult:
     """Solve N tasks in one compiled call (no per-task Python work).
 
     Args:
@@ -270,6 +283,8 @@ def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heu
         reopen: reopen closed nodes.
         connectivity: 8 or 4 (straight moves only: the diagonal rule does not apply and the built-in heuristic is
             the Manhattan distance); None (default): 8, or the connectivity of a ``Moves`` given as ``diagonal``.
+        costs: None (unit costs) or a cost grid (H, W) shared by every map, or (N, H, W) with (N, H, W) grids, as
+            for :func:`astar`.
 
     Returns:
         BatchResult, identical task by task to ``astar``.
@@ -282,6 +297,9 @@ def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heu
         [3, 3, 3, 3]
     """
     g3, starts, goals, harr = check_batch(grids, starts, goals, heuristics)
+    g3, rows, hscale = kernel_costs(g3, costs)
+    if rows is not None:
+        check_batch(g3, starts, goals, None)  # a start or goal on an inf-cost cell is blocked
     n, H, W = starts.shape[0], g3.shape[1], g3.shape[2]
     w = check_weight(weight)
     code = move_code(diagonal, connectivity)
@@ -290,7 +308,7 @@ def astar_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray, *, heu
         harr = np.zeros((1, 1), dtype=np.float64)
     blocked, (cost, exp, gen, found) = batch_buffers(g3, n)
     if n:
-        bits = _key_bits(g3)
+        bits = _key_bits(g3, rows)
         K.astar_batch_kernel(blocked, starts, goals, hmode, harr, w, code, bool(reopen),
-                             H, W, bits, cost, exp, gen, found)
+                             H, W, bits, cost, exp, gen, found, rows, hscale)
     return BatchResult(cost, exp, gen, found)

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from upathfinder.core._lazy import kernels as K
+from upathfinder.core.costs import kernel_costs
 from upathfinder.core.grid import Diagonal, Moves, check_cell, check_grid, move_code, octile, octile_batch
 from upathfinder.errors import InputError
 
@@ -19,7 +20,7 @@ CF_SLACK = 1e-6
 
 
 def dijkstra(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE, *,
-             connectivity: int | None = None) -> np.ndarray:
+             connectivity: int | None = None, costs: np.ndarray | None = None) -> np.ndarray:
     """Exact cost-to-go to ``goal`` from every cell.
 
     Args:
@@ -29,34 +30,39 @@ def dijkstra(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str | M
             ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule"), or a :class:`~upathfinder.core.grid.Moves`.
         connectivity: 8 or 4 (straight moves only: the diagonal rule does not apply); None (default): 8, or the
             connectivity of a ``Moves`` given as ``diagonal``.
+        costs: None (unit costs) or a cost grid (H, W), values >= 1, inf = blocked: a move costs its length times
+            the cost of the cell it enters (:mod:`upathfinder.core.costs`).
 
     Returns:
-        float64 (H, W): h*, ``inf`` at obstacles and at cells that cannot reach the goal.
+        float64 (H, W): h*, ``inf`` at obstacles (and inf-cost cells) and at cells that cannot reach the goal.
 
     Example:
         >>> import numpy as np
         >>> dijkstra(np.zeros((1, 3), dtype=bool), (0, 0)).tolist()
         [[0.0, 1.0, 2.0]]
+        >>> dijkstra(np.zeros((1, 3), dtype=bool), (0, 0), costs=np.array([[1.0, 2.0, 4.0]])).tolist()  # pays 2, 1
+        [[0.0, 1.0, 3.0]]
     """
-    grid = check_grid(grid)
+    grid, rows, _ = kernel_costs(check_grid(grid), costs)
     t = check_cell(grid, goal, "goal")
     H, W = grid.shape
     out = np.empty((1, H * W), dtype=np.float64)
     K.dijkstra_batch_kernel(grid.view(np.uint8).reshape(1, H * W), np.array([t], dtype=np.int64), H, W,
-                            move_code(diagonal, connectivity), out)
+                            move_code(diagonal, connectivity), out, rows)
     return out.reshape(H, W)
 
 
 def dijkstra_batch(grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE, *,
-                   connectivity: int | None = None) -> np.ndarray:
+                   connectivity: int | None = None, costs: np.ndarray | None = None) -> np.ndarray:
     """``dijkstra`` for N tasks in one compiled call: grids (N, H, W) or (H, W), goals (N, 2) -> (N, H, W).
 
     ``diagonal`` and ``connectivity`` as for :func:`dijkstra` (default ``squeeze``, the API's rule; Moving AI's is
-    ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule"; a :class:`~upathfinder.core.grid.Moves` carries both).
+    ``nocut``: docs/ARCHITECTURE.md, "Diagonal rule"; a :class:`~upathfinder.core.grid.Moves` carries both);
+    ``costs``: None, or a cost grid (H, W) shared by every map or (N, H, W) with (N, H, W) grids.
     """
     if not isinstance(grids, np.ndarray) or grids.dtype != np.bool_ or grids.ndim not in (2, 3):
         raise InputError("grids must be a bool array (N, H, W) or (H, W)")
-    g3 = grids[None] if grids.ndim == 2 else grids
+    g3, rows, _ = kernel_costs(grids[None] if grids.ndim == 2 else grids, costs)
     goals = np.asarray(goals)
     if goals.ndim != 2 or goals.shape[1] != 2 or goals.dtype.kind not in "iu":
         raise InputError(f"goals must be an integer array (N, 2), got {goals.dtype} {goals.shape}")
@@ -75,7 +81,7 @@ def dijkstra_batch(grids: np.ndarray, goals: np.ndarray, diagonal: Diagonal | st
         raise InputError(f"goal {j} ({r[j]}, {c[j]}) is an obstacle")
     out = np.empty((n, H * W), dtype=np.float64)
     blocked = np.ascontiguousarray(g3).view(np.uint8).reshape(g3.shape[0], H * W)
-    K.dijkstra_batch_kernel(blocked, goals, H, W, move_code(diagonal, connectivity), out)
+    K.dijkstra_batch_kernel(blocked, goals, H, W, move_code(diagonal, connectivity), out, rows)
     return out.reshape(n, H, W)
 
 

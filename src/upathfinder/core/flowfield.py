@@ -17,6 +17,7 @@ import numpy as np
 
 from upathfinder.core._lazy import flow_kernels as F
 from upathfinder.core.astar import BatchResult, batch_buffers, check_batch
+from upathfinder.core.costs import kernel_costs
 from upathfinder.core.dijkstra import dijkstra
 from upathfinder.core.grid import Diagonal, Moves, check_cell, check_grid, move_code
 from upathfinder.core.result import SearchResult
@@ -25,8 +26,8 @@ from upathfinder.errors import InputError
 __all__ = ["flow_field", "descend", "descend_batch"]
 
 
-def flow_field(grid: np.ndarray, goal: Sequence[int],
-               diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE) -> np.ndarray:
+def flow_field(grid: np.ndarray, goal: Sequence[int], diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE, *,
+               costs: np.ndarray | None = None) -> np.ndarray:
     """The flow field of ``goal``: exact cost-to-go from every cell (inf where the goal cannot be reached).
 
     Args:
@@ -35,6 +36,7 @@ def flow_field(grid: np.ndarray, goal: Sequence[int],
         diagonal: the diagonal rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
             docs/ARCHITECTURE.md, "Diagonal rule"), or a :class:`~upathfinder.core.grid.Moves` (a 4-connected one
             gives the 4-connected field).
+        costs: None (unit costs) or a cost grid (H, W), as for :func:`~upathfinder.core.dijkstra.dijkstra`.
 
     Example:
         >>> flow_field(np.zeros((1, 3), bool), (0, 2)).tolist()
@@ -42,7 +44,7 @@ def flow_field(grid: np.ndarray, goal: Sequence[int],
         >>> flow_field(np.zeros((2, 2), bool), (1, 1), Moves(connectivity=4)).tolist()
         [[2.0, 1.0], [1.0, 0.0]]
     """
-    return dijkstra(grid, goal, diagonal)
+    return dijkstra(grid, goal, diagonal, costs=costs)
 
 
 def _check_field(field: object, shape: tuple[int, ...], name: str = "field") -> np.ndarray:
@@ -53,7 +55,7 @@ def _check_field(field: object, shape: tuple[int, ...], name: str = "field") -> 
 
 
 def descend(grid: np.ndarray, field: np.ndarray, start: Sequence[int], goal: Sequence[int],
-            diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE) -> SearchResult:
+            diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE, *, costs: np.ndarray | None = None) -> SearchResult:
     """Walk from ``start`` down ``field`` (``flow_field(grid, goal, diagonal)``, same grid and rule) to ``goal``.
 
     Args:
@@ -63,6 +65,7 @@ def descend(grid: np.ndarray, field: np.ndarray, start: Sequence[int], goal: Seq
         goal: (row, col) the field was computed for.
         diagonal: the rule the field was computed under (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
             docs/ARCHITECTURE.md, "Diagonal rule"), or its :class:`~upathfinder.core.grid.Moves`.
+        costs: the cost grid the field was computed with (None: unit costs).
 
     Returns:
         SearchResult: an optimal path and its cost; ``found=False`` where the field is inf at the start;
@@ -75,7 +78,7 @@ def descend(grid: np.ndarray, field: np.ndarray, start: Sequence[int], goal: Seq
         >>> r.cost, r.path, r.expansions
         (4.0, [(0, 0), (1, 0), (2, 0), (2, 1), (2, 2)], 8)
     """
-    grid = check_grid(grid)
+    grid, rows, _ = kernel_costs(check_grid(grid), costs)
     s = check_cell(grid, start, "start")
     t = check_cell(grid, goal, "goal")
     H, W = grid.shape
@@ -84,7 +87,7 @@ def descend(grid: np.ndarray, field: np.ndarray, start: Sequence[int], goal: Seq
         raise InputError(f"field is not the flow field of goal {t} (its value there is {f[t[0] * W + t[1]]:g})")
     path = np.empty(H * W, dtype=np.int64)
     n, cost = F.descend_kernel(grid.view(np.uint8).ravel(), H, W, f, s[0] * W + s[1], t[0] * W + t[1],
-                               move_code(diagonal), path)
+                               move_code(diagonal), path, None if rows is None else rows[0])
     settled = np.isfinite(f).reshape(H, W) & ~grid
     count = int(np.count_nonzero(settled))
     cells = [(int(i) // W, int(i) % W) for i in path[:n]]
@@ -92,10 +95,12 @@ def descend(grid: np.ndarray, field: np.ndarray, start: Sequence[int], goal: Seq
 
 
 def descend_batch(grids: np.ndarray, fields: np.ndarray, starts: np.ndarray, goals: np.ndarray,
-                  diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE) -> BatchResult:
+                  diagonal: Diagonal | str | Moves = Diagonal.SQUEEZE, *,
+                  costs: np.ndarray | None = None) -> BatchResult:
     """:func:`descend` for N tasks in one compiled call: fields (N, H, W), one per task (its goal's field);
     ``diagonal`` as for :func:`descend` (default ``squeeze``, the API's rule; Moving AI's is ``nocut``:
-    docs/ARCHITECTURE.md, "Diagonal rule").
+    docs/ARCHITECTURE.md, "Diagonal rule"); ``costs``: the cost grid the fields were computed with, (H, W) or
+    (N, H, W) as for :func:`~upathfinder.core.astar.astar_batch` (None: unit costs).
 
     Example:
         >>> g = np.zeros((4, 4), bool)
@@ -104,11 +109,14 @@ def descend_batch(grids: np.ndarray, fields: np.ndarray, starts: np.ndarray, goa
         [4.243, 3.0]
     """
     g3, st, go, _ = check_batch(grids, starts, goals, None)
+    g3, rows, _ = kernel_costs(g3, costs)
+    if rows is not None:
+        check_batch(g3, st, go, None)  # a start or goal on an inf-cost cell is blocked
     n, H, W = st.shape[0], g3.shape[1], g3.shape[2]
     f = _check_field(fields, (n, H, W), "fields").reshape(n, H * W)
     blocked, (cost, exp, gen, found) = batch_buffers(g3, n)
     if n:
-        F.descend_batch_kernel(blocked, f, st, go, H, W, move_code(diagonal), cost, found)
+        F.descend_batch_kernel(blocked, f, st, go, H, W, move_code(diagonal), cost, found, rows)
         free = ~g3.reshape(g3.shape[0], H * W)
         exp[:] = np.count_nonzero(np.isfinite(f) & free, axis=1)  # free broadcasts when the map is shared
         gen[:] = exp

@@ -16,11 +16,13 @@ from upathfinder.core.grid import Diagonal, check_grid
 from upathfinder.errors import FormatError
 from upathfinder.io.atomic import atomic_write_bytes
 
-__all__ = ["read_map", "read_bytes", "write_map", "format_map", "read_scen", "Scenario", "PASSABLE", "BLOCKED",
-           "MAP_RULE"]
+__all__ = ["read_map", "read_terrain", "terrain_costs", "parse_terrain_costs", "read_bytes", "write_map",
+           "format_map", "read_scen", "Scenario", "PASSABLE", "BLOCKED", "OUT_OF_BOUNDS", "MAP_RULE"]
 
 PASSABLE = frozenset(".GS")
 BLOCKED = frozenset("@OTW")
+#: Out of bounds in every reading: no terrain cost makes these passable.
+OUT_OF_BOUNDS = frozenset("@O")
 #: The format's own diagonal rule (a diagonal step needs both side cells free): its scenarios' optimal lengths
 #: are computed under it, and the command line plans and views a ``.map`` under it unless told otherwise.
 MAP_RULE = Diagonal.NOCUT
@@ -55,6 +57,8 @@ def _lines(path: Path, raw: bytes | None = None) -> list[str]:
 def read_map(path: str | os.PathLike, data: bytes | None = None) -> np.ndarray:
     """Read a Moving AI ``.map`` file (or parse ``data``, the file's bytes already read, naming ``path``).
 
+    The format's unit-cost reading; :func:`terrain_costs` reads its terrain letters as per-cell costs.
+
     Passable: ``.``, ``G``, ``S``; blocked: ``@``, ``O``, ``T``, ``W``. The header is ``type octile``,
     ``height H`` and ``width W`` (any order, each exactly once), then ``map``.
 
@@ -75,6 +79,20 @@ def read_map(path: str | os.PathLike, data: bytes | None = None) -> np.ndarray:
         >>> _ = open(p, "w").write("type octile\\nheight 1\\nwidth 3\\nmap\\n.@.\\n")
         >>> read_map(p).tolist()
         [[False, True, False]]
+    """
+    return np.isin(read_terrain(path, data), np.frombuffer("".join(sorted(BLOCKED)).encode(), np.uint8))
+
+
+def read_terrain(path: str | os.PathLike, data: bytes | None = None) -> np.ndarray:
+    """The terrain letters of a Moving AI ``.map`` (ASCII codes, uint8 (height, width)), checked as
+    :func:`read_map` checks them (that reading is ``np.isin(letters, BLOCKED)``).
+
+    Example:
+        >>> import tempfile, os
+        >>> p = os.path.join(tempfile.mkdtemp(), "m.map")
+        >>> _ = open(p, "w").write("type octile\\nheight 1\\nwidth 3\\nmap\\n.S@\\n")
+        >>> read_terrain(p).tobytes()
+        b'.S@'
     """
     path = Path(path)
     lines = _lines(path, data)
@@ -113,7 +131,7 @@ def read_map(path: str | os.PathLike, data: bytes | None = None) -> np.ndarray:
         raise FormatError(f"{path}:{i + 2 + len(rows)}: only {len(rows)} map rows, header says height {h}")
     if len(rows) > h and any(r.strip() for r in rows[h:]):
         raise FormatError(f"{path}:{i + 2 + h}: more than {h} map rows")
-    grid = np.zeros((h, w), dtype=bool)
+    letters = np.zeros((h, w), dtype=np.uint8)
     allowed = PASSABLE | BLOCKED
     for r in range(h):
         row = rows[r].rstrip("\n")
@@ -124,11 +142,62 @@ def read_map(path: str | os.PathLike, data: bytes | None = None) -> np.ndarray:
         if bad:
             ch = sorted(bad)[0]
             raise FormatError(f"{path}:{lineno}: unknown map character {ch!r} at column {row.index(ch)}")
-        grid[r] = np.frombuffer(row.encode("ascii"), dtype=np.uint8) == ord("@")
-        for ch in "OTW":
-            if ch in row:
-                grid[r] |= np.frombuffer(row.encode("ascii"), dtype=np.uint8) == ord(ch)
-    return grid
+        letters[r] = np.frombuffer(row.encode("ascii"), dtype=np.uint8)
+    return letters
+
+
+def parse_terrain_costs(text: str, option: str = "--terrain-costs") -> dict[str, float]:
+    """A terrain legend ``LETTER=COST,...`` (``S=2,W=inf,T=3``): each letter one of ``. G S T W``, each cost a
+    number >= 1 or ``inf``; errors are one line naming ``option`` and the item.
+
+    Example:
+        >>> parse_terrain_costs("S=2, W=inf")
+        {'S': 2.0, 'W': inf}
+    """
+    out: dict[str, float] = {}
+    for item in text.split(","):
+        letter, eq, value = item.strip().partition("=")
+        letter = letter.strip()
+        if not eq or len(letter) != 1:
+            raise FormatError(f"{option}: expected LETTER=COST items (e.g. S=2,W=inf), got {item.strip()!r}")
+        if letter in OUT_OF_BOUNDS or letter not in PASSABLE | BLOCKED:
+            raise FormatError(f"{option}: {letter!r} is not a terrain letter that can take a cost "
+                              "(. G S T W; @ and O are out of bounds)")
+        if letter in out:
+            raise FormatError(f"{option}: {letter!r} is given twice")
+        try:
+            cost = float(value)
+        except ValueError:
+            raise FormatError(f"{option}: cost of {letter!r} is not a number: {value.strip()!r}") from None
+        if math.isnan(cost) or cost < 1:
+            raise FormatError(f"{option}: cost of {letter!r} must be >= 1 or inf, got {value.strip()!r}")
+        out[letter] = cost
+    return out
+
+
+def terrain_costs(path: str | os.PathLike, legend: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """A Moving AI ``.map`` read with a terrain legend (:func:`parse_terrain_costs`): ``(grid, costs)``.
+
+    A letter in the legend costs its value (a finite cost makes ``T`` or ``W``, blocked in the unit-cost reading,
+    passable; ``inf`` blocks a letter); every other letter is read as :func:`read_map` reads it (``. G S`` cost 1,
+    ``@ O T W`` blocked). The costs follow :mod:`upathfinder.core.costs` (a move pays its length times the cost
+    of the cell it enters).
+
+    Example:
+        >>> import tempfile, os
+        >>> p = os.path.join(tempfile.mkdtemp(), "m.map")
+        >>> _ = open(p, "w").write("type octile\\nheight 1\\nwidth 4\\nmap\\n.SWT\\n")
+        >>> grid, costs = terrain_costs(p, {"S": 2.0, "W": 5.0})
+        >>> grid.tolist(), costs.tolist()
+        ([[False, False, False, True]], [[1.0, 2.0, 5.0, 1.0]])
+    """
+    letters = read_terrain(path)
+    blocked = set(BLOCKED) - {k for k, v in legend.items() if math.isfinite(v)}
+    grid = np.isin(letters, np.frombuffer("".join(sorted(blocked)).encode(), np.uint8))
+    costs = np.ones(letters.shape, dtype=np.float64)
+    for letter, cost in legend.items():
+        costs[letters == ord(letter)] = cost
+    return grid, costs
 
 
 def format_map(grid: np.ndarray) -> str:
