@@ -12,7 +12,8 @@ def ref_focal(grid, start, goal, heuristic, bound, key="h", rule="squeeze"):
 
     Every iteration: f_min = min f over OPEN (f = g + h_oct); threshold = max(previous, bound * f_min);
     FOCAL = OPEN nodes with f <= threshold; expand FOCAL's minimum of (q(key), -q(g), row, col) with
-    key = h (``"h"``) or g + h (``"gh"``); closed nodes whose g improves are re-opened.
+    key = h (``"h"``) or g + h (``"gh"``); closed nodes whose g improves are re-opened. The cost returned is
+    the returned path's own, summed from the start (a re-opening can leave the goal's g above it).
     """
     w = grid.shape[1]
     g = {start: 0.0}
@@ -41,7 +42,11 @@ def ref_focal(grid, start, goal, heuristic, bound, key="h", rule="squeeze"):
             while v is not None:
                 path.append(v)
                 v = parent[v]
-            return True, g[u], expansions, generated, path[::-1]
+            path.reverse()
+            cost = 0.0
+            for a, b in zip(path, path[1:]):
+                cost += 1.0 if a[0] == b[0] or a[1] == b[1] else SQRT2
+            return True, cost, expansions, generated, path
         closed.add(u)
         expansions += 1
         r, c = u

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import upathfinder
@@ -59,6 +59,7 @@ def check_bounded_result(r, grid, s, t, rule, bound):
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**31 - 1), mode=st.sampled_from(CF_MODES), bound=st.sampled_from(BOUNDS),
        rule=st.sampled_from(RULES))
+@example(seed=169, mode="ones", bound=2.0, rule="squeeze")  # a re-opening left the goal's g above its path's cost
 def test_cost_within_bound_under_adversarial_heuristics(seed, mode, bound, rule):
     grid, s, t = task(seed)
     h = learned_h(adversarial_cf(grid.shape, mode, seed), t)
@@ -66,6 +67,30 @@ def test_cost_within_bound_under_adversarial_heuristics(seed, mode, bound, rule)
     for key in ("h", "gh"):
         check_bounded_result(focal_search(grid, s, t, h, bound=bound, key=key, diagonal=rule), grid, s, t, rule,
                              bound)
+
+
+def test_reported_cost_is_the_returned_paths_after_reopening():
+    # seed 169: focal search re-opens a node on the final path after its descendants were generated; the goal's
+    # g (15.8995) then counts the old route while the parent pointers give the better one (15.0711, optimal).
+    # Single and batch searches must both report the path's cost.
+    grid, s, t = task(169)
+    h = learned_h(adversarial_cf(grid.shape, "ones", 169), t)
+    r = focal_search(grid, s, t, h, bound=2.0, key="h", diagonal="squeeze")
+    assert r.cost == pytest.approx(path_cost(r.path, grid, "squeeze"), rel=1e-12)
+    assert r.cost == pytest.approx(scipy_dijkstra(grid, t, "squeeze")[s], rel=1e-12)
+    b = focal_batch(grid[None], [s], [t], h[None], bound=2.0, key="h", diagonal="squeeze")
+    assert b.cost[0] == r.cost
+    for seed in range(40):
+        grid, s, t = task(seed)
+        h = learned_h(adversarial_cf(grid.shape, CF_MODES[seed % 3], seed), t)
+        for bound in (1.1, 2.0):
+            for single, batch in ((bounded_astar(grid, s, t, h, bound=bound),
+                                   bounded_batch(grid[None], [s], [t], h[None], bound=bound)),
+                                  (focal_search(grid, s, t, h, bound=bound, key="h"),
+                                   focal_batch(grid[None], [s], [t], h[None], bound=bound, key="h"))):
+                assert batch.cost[0] == single.cost
+                if single.found:
+                    assert single.cost == pytest.approx(path_cost(single.path, grid, "squeeze"), rel=1e-12)
 
 
 def test_bound_is_tight_enough_to_matter():

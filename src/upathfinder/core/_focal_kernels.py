@@ -20,7 +20,19 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from upathfinder.core._kernels import _DC, _DR, SQRT2, _less, _move_ok, _octile, _pop, _q, _sift_down, _sift_up
+from upathfinder.core._kernels import (
+    _DC,
+    _DR,
+    SQRT2,
+    _less,
+    _move_ok,
+    _octile,
+    _pop,
+    _q,
+    _sift_down,
+    _sift_up,
+    path_cost,
+)
 
 _IN_R = 1
 _IN_F = 2
@@ -98,7 +110,7 @@ def focal_kernel(blocked, H, W, s, t, harr, bound, keymode, diag, bits,
         where[u] = 0
         gu = g[u]
         if u == t:
-            return True, gu, expansions, generated
+            return True, path_cost(parent, s, t, W), expansions, generated
         closed[u] = stamp
         expansions += 1
         r = u // W
