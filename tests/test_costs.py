@@ -97,6 +97,26 @@ def test_costs_equal_scipy_dijkstra(seed):
         assert fb.found[0] == down.found and (not down.found or fb.cost[0] == down.cost)
 
 
+def test_reopening_search_reports_its_paths_cost_on_a_cost_grid():
+    # a random (inconsistent) heuristic makes a re-opening A* improve closed cells; the cost it reports must be
+    # its returned path's under the cost grid, never the goal's stale g
+    rng = np.random.default_rng(7)
+    done = 0
+    while done < 60:
+        task = _random_task(rng)
+        if task is None:
+            continue
+        grid, costs, s, t = task
+        done += 1
+        rule = ["squeeze", "cut", "nocut"][done % 3]
+        h = rng.uniform(0.0, 8.0, grid.shape)
+        h[t] = 0.0
+        r = upathfinder.astar(grid, s, t, heuristic=h, diagonal=rule, costs=costs, reopen=True)
+        if r.found:
+            blocked = grid | np.isinf(costs)
+            assert path_cost(r.path, blocked, costs, rule, 8) == pytest.approx(r.cost, rel=1e-12)
+
+
 def test_unit_costs_are_the_unit_cost_search_bit_for_bit():
     rng = np.random.default_rng(7)
     grid = rng.random((40, 50)) < 0.3

@@ -110,7 +110,7 @@ def focal_kernel(blocked, H, W, s, t, harr, bound, keymode, diag, bits,
         where[u] = 0
         gu = g[u]
         if u == t:
-            return True, path_cost(parent, s, t, W), expansions, generated
+            return True, path_cost(parent, s, t, W, None), expansions, generated
         closed[u] = stamp
         expansions += 1
         r = u // W

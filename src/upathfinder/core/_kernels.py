@@ -216,7 +216,7 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
         n -= 1
         gu = g[u]
         if u == t:
-            return True, (path_cost(parent, s, t, W) if reopen else gu), expansions, generated
+            return True, (path_cost(parent, s, t, W, carr) if reopen else gu), expansions, generated
         expansions = _close(closed, order, record, u, expansions, stamp)
         r = u // W
         c = u - r * W
@@ -271,20 +271,24 @@ def trace_path(parent, s, t):
 
 
 @njit(cache=True)
-def path_cost(parent, s, t, W):
+def path_cost(parent, s, t, W, carr):
     """The cost of the path that the parent pointers give from s to t, summed from s as g is.
 
     A search that re-opens closed nodes can improve a node's g after its descendants were generated: their
     parent pointers then lead through the better route while their own g still counts the old one, so the goal's
     g can exceed the cost of the path it returns. The path's own cost is what is returned with it; where
-    nothing was improved the two agree to the last bit (the same additions in the same order).
+    nothing was improved the two agree to the last bit (the same additions in the same order). ``carr``: the
+    per-cell costs, or None, as in ``astar_kernel``.
     """
     nodes = trace_path(parent, s, t)
     cost = 0.0
     for j in range(1, nodes.shape[0]):
         a = nodes[j - 1]
         b = nodes[j]
-        cost += 1.0 if (a // W == b // W or a % W == b % W) else SQRT2
+        step = 1.0 if (a // W == b // W or a % W == b % W) else SQRT2
+        if carr is not None:
+            step = step * carr[b]
+        cost += step
     return cost
 
 
