@@ -93,7 +93,7 @@ def test_evaluate_matches_independent_computation(wall_suite):
     r = evaluate(s, ["wastar:2", "oracle"], workers=1, progress=False)
     assert r.kept.tolist() == [True, True, True, True, False, False]  # empty-grid task too easy; start == goal
     j = r.to_json()
-    assert j["suite"] == {"path": "<memory>", "n": 6, "kept": 4, "diagonal": "squeeze"}
+    assert j["suite"] == {"path": "<memory>", "n": 6, "kept": 4, "diagonal": "squeeze", "connectivity": 8}
     assert list(j["planners"]) == ["wastar:2", "oracle"]  # the baseline ran but was not requested
     base = [upathfinder.astar(s.maps[i], s.starts[i], s.goals[i]) for i in range(4)]
     wa = [upathfinder.astar(s.maps[i], s.starts[i], s.goals[i], weight=2.0) for i in range(4)]

@@ -19,6 +19,7 @@ import upathfinder
 from test_view_api import far_task
 from upathfinder.cli.view import load_data
 from upathfinder.core.dijkstra import correction_factor
+from upathfinder.io.movingai import MAP_RULE
 from upathfinder.maps.registry import get_generator
 from upathfinder.planners import get_planner
 from upathfinder.view import running
@@ -87,11 +88,13 @@ def test_click_a_task_run_planners_and_compare_with_the_library(page_and_task):
     for panel in page.locator(".panel.result").all():
         shown[panel.get_attribute("data-planner")] = (panel.locator(".found").inner_text(),
                                                       panel.locator(".cost").inner_text(),
-                                                      panel.locator(".expansions").inner_text())
+                                                      panel.locator(".expansions").inner_text(),
+                                                      panel.locator(".diagonal").inner_text())
     assert list(shown) == ["astar", "upath"]
-    for name, (found, cost, expansions) in shown.items():
-        want = get_planner(name).plan(grid, start, goal)
-        assert want.found and found == "yes"
+    # a .map opens under the format's own rule (Moving AI's nocut), and every panel names the rule it searched
+    for name, (found, cost, expansions, rule) in shown.items():
+        want = get_planner(name).plan(grid, start, goal, diagonal=MAP_RULE)
+        assert rule == MAP_RULE.value and want.found and found == "yes"
         assert cost == f"{want.cost:.6f}" and expansions == str(want.expansions), name
     exp = [int(v[2]) for v in shown.values()]
     assert page.inner_text("#replay-text") == f"step {max(exp)} / {max(exp)}"
@@ -104,7 +107,7 @@ def test_click_a_task_run_planners_and_compare_with_the_library(page_and_task):
     h, w = grid.shape
     page.mouse.move(click_box["x"] + (start[1] + 0.5) * click_box["width"] / w,
                     click_box["y"] + (start[0] + 0.5) * click_box["height"] / h)
-    cf, _ = correction_factor(grid, goal)
+    cf, _ = correction_factor(grid, goal, MAP_RULE)
     pred = get_planner("upath").predict(grid[None], np.array([goal]))[0]
     hover = page.inner_text("#hover")
     assert f"true {cf[start]:.3f}" in hover and f"predicted {round(float(pred[start]), 4):.3f}" in hover, hover
