@@ -242,9 +242,16 @@ def test_concurrent_requests_from_threads_and_nothing_left_running(world):
     assert {t.ident for t in threading.enumerate() if t.is_alive()} <= before
 
 
+def _ctrl_c_as_in_a_terminal():
+    # A test run started in the background of a script inherits SIGINT ignored (the shell's rule for background
+    # jobs), and Python then installs no KeyboardInterrupt handler: give the server a foreground's default.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _serve(args):
     p = subprocess.Popen([sys.executable, "-m", "upathfinder.cli.main", "view", "--port", "0", *args],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=_ctrl_c_as_in_a_terminal)
     line = p.stdout.readline()
     return p, line
 
