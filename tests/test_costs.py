@@ -62,16 +62,20 @@ def _random_task(rng):
     return grid, costs, s, t
 
 
+def _random_tasks(rng, n):
+    """n random tasks with at least one free cell, numbered from 1 (the body may draw from rng between them)."""
+    done = 0
+    while done < n:
+        task = _random_task(rng)
+        if task is not None:
+            done += 1
+            yield (done, *task)
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_costs_equal_scipy_dijkstra(seed):
     rng = np.random.default_rng(seed)
-    done = 0
-    while done < 40:
-        task = _random_task(rng)
-        if task is None:
-            continue
-        grid, costs, s, t = task
-        done += 1
+    for done, grid, costs, s, t in _random_tasks(rng, 40):
         rule = ["squeeze", "cut", "nocut"][done % 3]
         conn = 4 if done % 4 == 0 else 8
         moves = Moves(rule, conn)
@@ -101,13 +105,7 @@ def test_reopening_search_reports_its_paths_cost_on_a_cost_grid():
     # a random (inconsistent) heuristic makes a re-opening A* improve closed cells; the cost it reports must be
     # its returned path's under the cost grid, never the goal's stale g
     rng = np.random.default_rng(7)
-    done = 0
-    while done < 60:
-        task = _random_task(rng)
-        if task is None:
-            continue
-        grid, costs, s, t = task
-        done += 1
+    for done, grid, costs, s, t in _random_tasks(rng, 60):
         rule = ["squeeze", "cut", "nocut"][done % 3]
         h = rng.uniform(0.0, 8.0, grid.shape)
         h[t] = 0.0
