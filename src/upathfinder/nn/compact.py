@@ -33,7 +33,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from upathfinder.errors import InputError
-from upathfinder.nn.model import Attention, FeedForward, ModelConfig, check_input, with_planes
+from upathfinder.nn.model import Attention, FeedForward, ModelConfig, check_input, plane_count, with_planes
 
 __all__ = ["CompactNet", "widths", "GROUP_CHANNELS"]
 
@@ -150,7 +150,7 @@ class CompactNet(nn.Module):
             raise InputError(f"CompactNet builds arch 'compact', not {cfg.arch!r} "
                              f"(use upathfinder.nn.nets.build_model)")
         ws = widths(cfg)
-        self.stem = nn.Conv2d(cfg.in_channels + int(cfg.octile_plane), ws[0], 3, 1, 1)
+        self.stem = nn.Conv2d(plane_count(cfg), ws[0], 3, 1, 1)
         self.encoder = nn.ModuleList([nn.Sequential(*[ConvBlock(ws[k], cfg.dropout) for _ in range(cfg.level_blocks)])
                                       for k in range(cfg.stages)])
         self.down = nn.ModuleList([Down(ws[k], ws[k + 1]) for k in range(cfg.stages)])

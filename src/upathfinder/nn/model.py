@@ -31,9 +31,10 @@ import torch.nn.functional as F
 from torch import nn
 
 from upathfinder.errors import InputError
+from upathfinder.nn.coarse import COARSE_PLANES, coarse_planes
 
 __all__ = ["ModelConfig", "UPathNet", "ARCHS", "build_pos_grid", "from_transpath", "count_parameters", "octile_plane",
-           "check_input", "with_planes"]
+           "check_input", "with_planes", "plane_count"]
 
 #: Network families a :class:`ModelConfig` can describe (``upathfinder.nn.nets.build_model`` builds them).
 ARCHS = ("transpath", "compact")
@@ -74,6 +75,13 @@ class ModelConfig:
     octile_plane: bool = field(default=False, metadata={
         "help": "append a plane computed from the goal plane: octile distance to the goal / max(H, W), so the "
                 "net learns the correction rather than the distance (input stays (N, in_channels, H, W))"})
+    coarse_plane: int = field(default=0, metadata={
+        "help": "0 = off; else a pooling factor f (a power of two dividing 2**stages): append two planes computed "
+                "from the input, the cf estimate of exact shortest paths on the grid pooled by f and where it is "
+                "known (upathfinder.nn.coarse), so the net sees long walls it cannot learn from blob maps"})
+    coarse_iters: int = field(default=64, metadata={
+        "help": "relaxation rounds of the coarse shortest paths per 64 cells of map side (a coarse path of more "
+                "moves is 'unknown'); 64 at f = 2 is exact on all but 2 of UPF-64's last 1,000 tasks"})
     norm_groups: int = field(default=32, metadata={
         "help": "transpath: GroupNorm groups (must divide hidden); compact uses groups of 8 channels"})
     pos_size: int = field(default=8, metadata={
@@ -109,6 +117,10 @@ class ModelConfig:
         if self.stages < 0 or self.attn_blocks < 0 or self.in_channels < 1 or self.pos_size < 1:
             raise InputError(f"ModelConfig: bad sizes stages={self.stages} attn_blocks={self.attn_blocks} "
                              f"in_channels={self.in_channels} pos_size={self.pos_size}")
+        f = self.coarse_plane
+        if f < 0 or (f and (f & (f - 1) or f > 2 ** self.stages or self.coarse_iters < 1)):
+            raise InputError(f"ModelConfig: coarse_plane={f} must be 0 or a power of two <= 2**stages = "
+                             f"{2 ** self.stages} (coarse_iters={self.coarse_iters} >= 1)")
         if self.skip_gate and not self.skips:
             raise InputError("ModelConfig: skip_gate=True needs skips=True")
         if not 0.0 <= self.dropout < 1.0:  # also NaN, which a sidecar's JSON can hold
@@ -196,16 +208,35 @@ def check_input(cfg: ModelConfig, x: torch.Tensor, net: str = "UPathNet") -> Non
                          f"(config stages={cfg.stages})")
 
 
+def plane_count(cfg: ModelConfig) -> int:
+    """Planes the first convolution reads: the input's, the octile plane, the two coarse planes.
+
+    Example:
+        >>> plane_count(ModelConfig(octile_plane=True, coarse_plane=2))
+        5
+    """
+    return cfg.in_channels + int(cfg.octile_plane) + (COARSE_PLANES if cfg.coarse_plane else 0)
+
+
 def with_planes(cfg: ModelConfig, x: torch.Tensor) -> torch.Tensor:
-    """The network's input: ``x`` plus, with ``cfg.octile_plane``, the octile plane of its goal plane (plane 1).
+    """The network's input: ``x`` plus the planes computed from it (``cfg.octile_plane``: the octile plane of its
+    goal plane, plane 1; ``cfg.coarse_plane``: :func:`upathfinder.nn.coarse.coarse_planes`).
 
     Example:
         >>> with_planes(ModelConfig(octile_plane=True), torch.zeros(1, 2, 8, 8)).shape
         torch.Size([1, 3, 8, 8])
     """
-    if not cfg.octile_plane:
+    if not (cfg.octile_plane or cfg.coarse_plane):
         return x
-    return torch.cat([x, octile_plane(x[:, 1].float()).to(x.dtype)], dim=1)
+    side = max(x.shape[2], x.shape[3])
+    oct_ = octile_plane(x[:, 1].float())
+    out = [x]
+    if cfg.octile_plane:
+        out.append(oct_.to(x.dtype))
+    if cfg.coarse_plane:
+        iters = cfg.coarse_iters * max(1, -(-side // 64))
+        out.append(coarse_planes(x, oct_[:, 0] * float(side), cfg.coarse_plane, iters).to(x.dtype))
+    return torch.cat(out, dim=1)
 
 
 def _norm(channels: int, groups: int) -> nn.GroupNorm:
@@ -257,7 +288,7 @@ class Encoder(nn.Module):
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
-        self.layers = nn.ModuleList([nn.Conv2d(cfg.in_channels + int(cfg.octile_plane), cfg.hidden, 5, 1, 2)])
+        self.layers = nn.ModuleList([nn.Conv2d(plane_count(cfg), cfg.hidden, 5, 1, 2)])
         for _ in range(cfg.stages):
             self.layers.append(nn.Sequential(ResnetBlock(cfg.hidden, cfg.dropout, cfg.norm_groups),
                                              Downsample(cfg.hidden)))
