@@ -9,24 +9,32 @@ above the WA* curve there, against +4 at 92% for the best net trained so far. Th
 and learns to correct it.
 
 The planes are computed from the input planes (obstacles, goal one-hot) in plain tensor arithmetic, so every
-backend (torch, ONNX, training, the probe) computes the same thing from the same two input planes:
+backend (torch, ONNX, training, the probe) computes the same thing from the same two input planes. For each of
+two pooling rules:
 
-1. a coarse cell (a ``factor`` x ``factor`` block) is free when at least half of its cells are (the project's
-   downsampling rule, :func:`upathfinder.maps.resample.half_pool`), and the goal's block is always free;
+1. a coarse cell (a ``factor`` x ``factor`` block) is blocked when more than half of its cells are obstacles
+   (*open* rule: a passage half a block wide stays open, a wall one cell thick vanishes), or when at least half
+   are (*closed* rule, :func:`upathfinder.maps.resample.half_pool`: thin walls stay, narrow passages close);
+   the goal's block is always free;
 2. ``iters`` rounds of Bellman-Ford relaxation over the 8 neighbours (cost 1 straight, sqrt 2 diagonal, no
    corner rule) from the goal's block: exact coarse distances D for every block whose shortest coarse path has
    at most ``iters`` moves;
-3. plane 0: the coarse cf estimate ``h_oct / max(h_oct, factor * D - factor * sqrt 2)`` (the slack of one coarse
-   diagonal is where a cell may sit inside its block), 1 where D is unknown; plane 1: 1 where D is known, else 0.
+3. a cf plane ``h_oct / max(h_oct, factor * D - factor * sqrt 2)`` (the slack of one coarse diagonal is where a
+   cell may sit inside its block), 1 where D is unknown and at the goal, and a plane that is 1 where D is known.
+
+So four planes: open cf, open known, closed cf, closed known. Measured alone (no net) on the same 1,000 tasks the
+open rule is +7.3 (street +43, tmp +24, perlin +29, but nothing on the mazes, whose walls vanish) and the closed
+rule -15.5 (houseexpo at 54% of A*'s expansions, +62, but prim_maze 6% optimal: its corridors close): where they
+agree the estimate is good, and which one to trust where they differ is what the net learns.
 
 Example:
     >>> x = torch.zeros(1, 2, 8, 8); x[0, 0, :6, 3:5] = 1; x[0, 1, 0, 7] = 1   # a wall open at the bottom
     >>> from upathfinder.nn.model import octile_plane
     >>> p = coarse_planes(x, octile_plane(x[:, 1])[:, 0] * 8, factor=2, iters=16)
     >>> p.shape, float(p[0, 1].min())
-    (torch.Size([1, 2, 8, 8]), 1.0)
-    >>> bool(p[0, 0, 0, 0] < 0.5)   # across the wall from the goal: the detour is seen
-    True
+    (torch.Size([1, 4, 8, 8]), 1.0)
+    >>> float(p[0, 0, 0, 0]), bool(p[0, 2, 0, 0] < 0.6)   # across the wall: open rule loses it, closed sees it
+    (1.0, True)
 """
 
 from __future__ import annotations
@@ -36,7 +44,7 @@ import torch.nn.functional as F
 
 __all__ = ["coarse_planes", "coarse_distance", "COARSE_PLANES", "UNKNOWN"]
 
-COARSE_PLANES = 2
+COARSE_PLANES = 4
 UNKNOWN = 1e6
 _SQRT2 = 2.0 ** 0.5
 _STEPS = [(dr, dc, _SQRT2 if dr and dc else 1.0) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
@@ -66,7 +74,7 @@ def coarse_distance(blocked: torch.Tensor, goal: torch.Tensor, iters: int) -> to
 
 
 def coarse_planes(x: torch.Tensor, hoct: torch.Tensor, factor: int, iters: int) -> torch.Tensor:
-    """The two coarse planes (cf estimate, known mask) of an input ``(N, >=2, H, W)``: ``(N, 2, H, W)``.
+    """The four coarse planes (open cf, open known, closed cf, closed known) of ``x`` (N, >=2, H, W): (N, 4, H, W).
 
     ``hoct`` (N, H, W) is the octile distance to the goal in cells (:func:`upathfinder.nn.model.octile_plane`
     times ``max(H, W)``). ``H`` and ``W`` must be multiples of ``factor`` (the net's size rule, a multiple of
@@ -75,14 +83,16 @@ def coarse_planes(x: torch.Tensor, hoct: torch.Tensor, factor: int, iters: int) 
     obst = x[:, 0].float()
     goal = x[:, 1].float()
     f = int(factor)
-    blocked = (F.avg_pool2d(obst[:, None], f)[:, 0] > 0.5).float()
+    share = F.avg_pool2d(obst[:, None], f)[:, 0]
     cgoal = F.max_pool2d(goal[:, None], f)[:, 0]
-    d = coarse_distance(blocked, cgoal, iters)
-    known = (d < UNKNOWN * 0.5).float()
-    d = F.interpolate(d[:, None], scale_factor=f, mode="nearest")[:, 0]
-    known = F.interpolate(known[:, None], scale_factor=f, mode="nearest")[:, 0]
     hoct = hoct.float()
-    hc = known * (d * f - f * _SQRT2)
-    cf = hoct / torch.maximum(hoct, hc).clamp_min(1e-6)
-    cf = torch.where((known > 0) & (hoct > 0), cf, torch.ones_like(cf))
-    return torch.stack([cf, known], dim=1).to(x.dtype)
+    out = []
+    for blocked in ((share > 0.5).float(), (share >= 0.5).float()):
+        d = coarse_distance(blocked, cgoal, iters)
+        known = (d < UNKNOWN * 0.5).float()
+        d = F.interpolate(d[:, None], scale_factor=f, mode="nearest")[:, 0]
+        known = F.interpolate(known[:, None], scale_factor=f, mode="nearest")[:, 0]
+        hc = known * (d * f - f * _SQRT2)
+        cf = hoct / torch.maximum(hoct, hc).clamp_min(1e-6)
+        out += [torch.where((known > 0) & (hoct > 0), cf, torch.ones_like(cf)), known]
+    return torch.stack(out, dim=1).to(x.dtype)

@@ -76,12 +76,14 @@ class ModelConfig:
         "help": "append a plane computed from the goal plane: octile distance to the goal / max(H, W), so the "
                 "net learns the correction rather than the distance (input stays (N, in_channels, H, W))"})
     coarse_plane: int = field(default=0, metadata={
-        "help": "0 = off; else a pooling factor f (a power of two dividing 2**stages): append two planes computed "
+        "help": "0 = off; else a pooling factor f (a power of two dividing 2**stages): append four planes computed "
                 "from the input, the cf estimate of exact shortest paths on the grid pooled by f and where it is "
-                "known (upathfinder.nn.coarse), so the net sees long walls it cannot learn from blob maps"})
+                "known, under an open and a closed pooling rule (upathfinder.nn.coarse), so the net sees long "
+                "walls it does not learn from blob maps"})
     coarse_iters: int = field(default=64, metadata={
-        "help": "relaxation rounds of the coarse shortest paths per 64 cells of map side (a coarse path of more "
-                "moves is 'unknown'); 64 at f = 2 is exact on all but 2 of UPF-64's last 1,000 tasks"})
+        "help": "relaxation rounds of the coarse shortest paths (a block whose coarse path needs more moves is "
+                "'unknown': cf 1 there); a fixed count, so the exported graph takes any size; 64 at f = 2 is exact "
+                "on all but 2 of UPF-64's last 1,000 tasks"})
     norm_groups: int = field(default=32, metadata={
         "help": "transpath: GroupNorm groups (must divide hidden); compact uses groups of 8 channels"})
     pos_size: int = field(default=8, metadata={
@@ -213,7 +215,7 @@ def plane_count(cfg: ModelConfig) -> int:
 
     Example:
         >>> plane_count(ModelConfig(octile_plane=True, coarse_plane=2))
-        5
+        7
     """
     return cfg.in_channels + int(cfg.octile_plane) + (COARSE_PLANES if cfg.coarse_plane else 0)
 
@@ -234,8 +236,7 @@ def with_planes(cfg: ModelConfig, x: torch.Tensor) -> torch.Tensor:
     if cfg.octile_plane:
         out.append(oct_.to(x.dtype))
     if cfg.coarse_plane:
-        iters = cfg.coarse_iters * max(1, -(-side // 64))
-        out.append(coarse_planes(x, oct_[:, 0] * float(side), cfg.coarse_plane, iters).to(x.dtype))
+        out.append(coarse_planes(x, oct_[:, 0] * float(side), cfg.coarse_plane, cfg.coarse_iters).to(x.dtype))
     return torch.cat(out, dim=1)
 
 

@@ -111,10 +111,11 @@ class TrainConfig:
     rank_weight: float = _h("weight of the successor-ranking term in the 'l2+rank' loss (its unit is cost^2, "
                             "the L2's cf^2: 0.05 makes the two comparable at the start of a run)", 0.05)
     octile_plane: bool = _h("extra input plane: octile distance to the goal / max(H, W), computed in the net", False)
-    coarse_plane: int = _h("0 = off; else a pooling factor f (2 or 4): two extra input planes computed in the net, "
-                           "the cf estimate of exact shortest paths on the grid pooled by f and where it is known "
-                           "(upathfinder.nn.coarse; docs/models.md)", 0)
-    coarse_iters: int = _h("relaxation rounds of the coarse shortest paths per 64 cells of map side", 64)
+    coarse_plane: int = _h("0 = off; else a pooling factor f (2 or 4): four extra input planes computed in the "
+                           "net, the cf estimate of exact shortest paths on the grid pooled by f and where it is "
+                           "known, under an open and a closed pooling rule (upathfinder.nn.coarse; docs/models.md)", 0)
+    coarse_iters: int = _h("relaxation rounds of the coarse shortest paths (a fixed count; a block further "
+                           "in moves is 'unknown')", 64)
     ema_decay: float = _h("exponential moving average of the weights (0 = off); validation, the planning probe "
                           "and the saved weights use the average", 0.0)
     warm_start: str | None = _h("None | 'transpath' | a weights path: initial weights (skip gates at 0)",

@@ -1,0 +1,162 @@
+"""The coarse planes of the cf net (upathfinder.nn.coarse) against scipy's Dijkstra and a BFS on the pooled grid."""
+
+from collections import deque
+
+import numpy as np
+import pytest
+import torch
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from upathfinder.errors import InputError
+from upathfinder.nn.coarse import UNKNOWN, coarse_distance, coarse_planes
+from upathfinder.nn.model import ModelConfig, octile_plane, plane_count, with_planes
+from upathfinder.nn.nets import build_model
+
+STEPS = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+
+
+def _graph(blocked: np.ndarray):
+    """The pooled grid as a scipy graph: 8 neighbours, 1 / sqrt 2, no corner rule (built here, not imported)."""
+    h, w = blocked.shape
+    rows, cols, vals = [], [], []
+    for r in range(h):
+        for c in range(w):
+            if blocked[r, c]:
+                continue
+            for dr, dc in STEPS:
+                rr, cc = r + dr, c + dc
+                if 0 <= rr < h and 0 <= cc < w and not blocked[rr, cc]:
+                    rows.append(r * w + c)
+                    cols.append(rr * w + cc)
+                    vals.append(2 ** 0.5 if dr and dc else 1.0)
+    return coo_matrix((vals, (rows, cols)), shape=(h * w, h * w)).tocsr()
+
+
+def _hops(blocked: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
+    """Fewest moves to the goal (BFS), inf where unreachable."""
+    h, w = blocked.shape
+    out = np.full((h, w), np.inf)
+    out[goal] = 0
+    q = deque([goal])
+    while q:
+        r, c = q.popleft()
+        for dr, dc in STEPS:
+            rr, cc = r + dr, c + dc
+            if 0 <= rr < h and 0 <= cc < w and not blocked[rr, cc] and out[rr, cc] == np.inf:
+                out[rr, cc] = out[r, c] + 1
+                q.append((rr, cc))
+    return out
+
+
+def _tasks(n, side, density, seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        blocked = rng.random((side, side)) < density
+        free = np.argwhere(~blocked)
+        goal = tuple(free[rng.integers(len(free))])
+        yield blocked, goal
+
+
+@pytest.mark.parametrize("density", [0.2, 0.4])
+def test_distance_is_scipys_dijkstra_on_the_pooled_grid(density):
+    for blocked, goal in _tasks(8, 12, density, seed=int(density * 10)):
+        ref = dijkstra(_graph(blocked), indices=goal[0] * 12 + goal[1]).reshape(12, 12)
+        g = torch.zeros(1, 12, 12)
+        g[0, goal[0], goal[1]] = 1
+        d = coarse_distance(torch.from_numpy(blocked).float()[None], g, iters=144)[0].double().numpy()
+        reach = np.isfinite(ref)
+        assert np.array_equal(reach, d < UNKNOWN / 2)
+        assert np.abs(d[reach] - ref[reach]).max() < 1e-4
+
+
+def test_fewer_rounds_know_exactly_the_blocks_within_that_many_moves():
+    """Round k knows a block iff a path of at most k moves exists (BFS), and never reports less than h*."""
+    for blocked, goal in _tasks(6, 14, 0.35, seed=3):
+        ref = dijkstra(_graph(blocked), indices=goal[0] * 14 + goal[1]).reshape(14, 14)
+        hops = _hops(blocked, goal)
+        g = torch.zeros(1, 14, 14)
+        g[0, goal[0], goal[1]] = 1
+        for k in (1, 3, 6):
+            d = coarse_distance(torch.from_numpy(blocked).float()[None], g, iters=k)[0].double().numpy()
+            known = d < UNKNOWN / 2
+            assert np.array_equal(known, hops <= k)
+            assert (d[known] >= ref[known] - 1e-4).all()
+
+
+def _input(blocked: np.ndarray, goal):
+    x = torch.zeros(1, 2, *blocked.shape)
+    x[0, 0] = torch.from_numpy(blocked).float()
+    x[0, 1, goal[0], goal[1]] = 1
+    return x
+
+
+@pytest.mark.parametrize("f", [2, 4])
+def test_planes_follow_the_stated_rule(f):
+    """Both pooling rules (open: blocked when more than half is obstacle; closed: at least half; the goal's block
+    free), upsampling, the slack and the fallbacks, recomputed cell by cell from scipy's distances."""
+    side, k = 16, 16 // f
+    for blocked, goal in _tasks(5, side, 0.3, seed=5 + f):
+        x = _input(blocked, goal)
+        hoct = octile_plane(x[:, 1])[:, 0] * side
+        p = coarse_planes(x, hoct, f, iters=64)[0].double().numpy()
+        share = blocked.reshape(k, f, k, f).mean(axis=(1, 3))
+        cg = (goal[0] // f, goal[1] // f)
+        for plane, pooled in ((0, share > 0.5), (2, share >= 0.5)):
+            pooled[cg] = False
+            ref = dijkstra(_graph(pooled), indices=cg[0] * k + cg[1]).reshape(k, k)
+            for r in range(side):
+                for c in range(side):
+                    d = ref[r // f, c // f]
+                    ho = float(hoct[0, r, c])
+                    want = ho / max(ho, f * d - f * 2 ** 0.5) if np.isfinite(d) and ho > 0 else 1.0
+                    assert p[plane + 1, r, c] == float(np.isfinite(d))
+                    assert abs(p[plane, r, c] - want) < 1e-5, (plane, r, c)
+        assert p[[0, 2]].min() > 0 and p[[0, 2]].max() <= 1
+
+
+def test_the_closed_rule_keeps_a_wall_the_open_rule_loses():
+    blocked = np.zeros((32, 32), bool)
+    blocked[:28, 15:17] = True  # two cells thick, across two blocks: half of each block is wall
+    x = _input(blocked, (2, 28))
+    p = coarse_planes(x, octile_plane(x[:, 1])[:, 0] * 32, 2, 64)[0]
+    assert float(p[0, 2, 4]) == 1.0    # open rule: the wall vanished, straight line
+    assert float(p[2, 2, 4]) < 0.5     # closed rule: behind the wall, the detour doubles the distance
+    assert float(p[2, 2, 24]) == 1.0   # on the goal's side: straight line
+    blocked[:, 15:17] = True            # the gap closed: the closed rule knows no path, the open rule still does
+    p = coarse_planes(_input(blocked, (2, 28)), octile_plane(x[:, 1])[:, 0] * 32, 2, 64)[0]
+    assert float(p[3, 2, 4]) == 0.0 and float(p[1, 2, 4]) == 1.0
+
+
+@pytest.mark.parametrize("arch", ["transpath", "compact"])
+def test_nets_read_the_planes(arch):
+    cfg = ModelConfig(arch=arch, skips=arch == "compact", coarse_plane=2)
+    assert plane_count(cfg) == 6
+    torch.manual_seed(0)
+    net = build_model(cfg).eval()
+    assert net(torch.zeros(1, 2, 64, 64)).shape == (1, 1, 64, 64)
+    x = _input(np.zeros((64, 64), bool), (5, 60))
+    planes = with_planes(cfg, x)
+    assert planes.shape == (1, 6, 64, 64)
+    assert torch.equal(planes[:, :2], x)
+    assert float(planes[0, 2, 5, 2]) == 1.0 and float(planes[0, 4, 5, 2]) == 1.0
+    y = x.clone()
+    y[0, 0, :60, 30:32] = 1   # a wall between start and goal, open at the bottom: both rules see it
+    assert float(with_planes(cfg, y)[0, 2, 5, 2]) < 0.6 and float(with_planes(cfg, y)[0, 4, 5, 2]) < 0.6
+
+
+@pytest.mark.parametrize("bad", [3, -2, 16])
+def test_bad_factor_is_refused(bad):
+    with pytest.raises(InputError, match="coarse_plane"):
+        ModelConfig(coarse_plane=bad)
+
+
+def test_onnx_graph_computes_the_planes(tmp_path):
+    pytest.importorskip("onnxruntime")
+    from upathfinder.nn.export import check_onnx, export_onnx
+
+    torch.manual_seed(0)
+    net = build_model(ModelConfig(arch="compact", skips=True, coarse_plane=2, coarse_iters=16)).eval()
+    out = export_onnx(net, tmp_path / "c.onnx", weights_name="coarse-test")
+    for size in (64, 40):
+        assert check_onnx(out, net, size=size, n=2) < 1e-5
