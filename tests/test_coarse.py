@@ -160,3 +160,32 @@ def test_onnx_graph_computes_the_planes(tmp_path):
     out = export_onnx(net, tmp_path / "c.onnx", weights_name="coarse-test")
     for size in (64, 40):
         assert check_onnx(out, net, size=size, n=2) < 1e-5
+
+
+def test_weights_keep_the_planes_and_old_sidecars_load_without_them(tmp_path):
+    import json
+
+    from upathfinder.nn.train_config import TrainConfig
+    from upathfinder.nn.weights import load_model, read_meta, save_model
+
+    cfg = TrainConfig(out=str(tmp_path), arch="compact", skips=True, coarse_plane=4, coarse_iters=8).model_config()
+    assert (cfg.coarse_plane, cfg.coarse_iters) == (4, 8)
+    torch.manual_seed(0)
+    net = build_model(cfg).eval()
+    p = save_model(net, tmp_path / "c", {"name": "coarse-test"})
+    assert read_meta(p)["architecture"]["coarse_plane"] == 4
+    back = load_model(p)
+    x = torch.from_numpy(np.random.default_rng(0).random((2, 2, 64, 64)) < 0.3).float()
+    x[:, 1] = 0
+    x[:, 1, 3, 4] = 1
+    x[:, 0, 3, 4] = 0
+    with torch.no_grad():
+        assert back.config == net.config and torch.equal(back(x), net(x))
+    # A sidecar written before the field existed is a net without the planes.
+    plain = build_model(ModelConfig(arch="compact", skips=True))
+    q = save_model(plain, tmp_path / "old")
+    js = q.with_suffix(".json")
+    old = json.loads(js.read_text())
+    del old["architecture"]["coarse_plane"], old["architecture"]["coarse_iters"]
+    js.write_text(json.dumps(old))
+    assert load_model(q).config.coarse_plane == 0
