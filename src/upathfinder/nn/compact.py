@@ -33,7 +33,16 @@ import torch.nn.functional as F
 from torch import nn
 
 from upathfinder.errors import InputError
-from upathfinder.nn.model import Attention, FeedForward, ModelConfig, check_input, plane_count, with_planes
+from upathfinder.nn.model import (
+    Attention,
+    FeedForward,
+    ModelConfig,
+    cf_head,
+    check_input,
+    plane_count,
+    with_planes,
+    zero_head,
+)
 
 __all__ = ["CompactNet", "widths", "GROUP_CHANNELS"]
 
@@ -126,6 +135,7 @@ class _Decoder(nn.Module):
                                      for k in range(cfg.stages)])
         self.norm = _norm(ws[0])
         self.conv_out = nn.Conv2d(ws[0], 1, 3, 1, 1)
+        zero_head(cfg, self.conv_out)
 
 
 class CompactNet(nn.Module):
@@ -173,7 +183,8 @@ class CompactNet(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         self.check_input(x)
         cfg = self.config
-        x = self.stem(with_planes(cfg, x))
+        planes = with_planes(cfg, x)
+        x = self.stem(planes)
         feats = []
         for enc, down in zip(self.encoder, self.down, strict=True):
             x = enc(x)
@@ -188,4 +199,4 @@ class CompactNet(nn.Module):
                 x = x + feats[k]
             x = dec.levels[k](x)
         z = dec.conv_out(F.silu(dec.norm(x)))
-        return (torch.tanh(z) + 1.0) * 0.5
+        return cf_head(cfg, z, planes)

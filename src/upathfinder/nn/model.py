@@ -34,7 +34,7 @@ from upathfinder.errors import InputError
 from upathfinder.nn.coarse import COARSE_PLANES, coarse_planes
 
 __all__ = ["ModelConfig", "UPathNet", "ARCHS", "build_pos_grid", "from_transpath", "count_parameters", "octile_plane",
-           "check_input", "with_planes", "plane_count"]
+           "check_input", "with_planes", "plane_count", "cf_head"]
 
 #: Network families a :class:`ModelConfig` can describe (``upathfinder.nn.nets.build_model`` builds them).
 ARCHS = ("transpath", "compact")
@@ -84,6 +84,10 @@ class ModelConfig:
         "help": "relaxation rounds of the coarse shortest paths (a block whose coarse path needs more moves is "
                 "'unknown': cf 1 there); a fixed count, so the exported graph takes any size; 64 at f = 2 is exact "
                 "on all but 2 of UPF-64's last 1,000 tasks"})
+    coarse_prior: bool = field(default=False, metadata={
+        "help": "with coarse_plane: the net corrects the open-rule coarse estimate instead of predicting cf from "
+                "scratch, cf = sigmoid(2 z + logit(prior)) with the output layer zero-initialised, so an untrained "
+                "net plans exactly as the coarse shortest paths do"})
     norm_groups: int = field(default=32, metadata={
         "help": "transpath: GroupNorm groups (must divide hidden); compact uses groups of 8 channels"})
     pos_size: int = field(default=8, metadata={
@@ -123,6 +127,8 @@ class ModelConfig:
         if f < 0 or (f and (f & (f - 1) or f > 2 ** self.stages or self.coarse_iters < 1)):
             raise InputError(f"ModelConfig: coarse_plane={f} must be 0 or a power of two <= 2**stages = "
                              f"{2 ** self.stages} (coarse_iters={self.coarse_iters} >= 1)")
+        if self.coarse_prior and not self.coarse_plane:
+            raise InputError("ModelConfig: coarse_prior=True needs coarse_plane (a pooling factor)")
         if self.skip_gate and not self.skips:
             raise InputError("ModelConfig: skip_gate=True needs skips=True")
         if not 0.0 <= self.dropout < 1.0:  # also NaN, which a sidecar's JSON can hold
@@ -238,6 +244,30 @@ def with_planes(cfg: ModelConfig, x: torch.Tensor) -> torch.Tensor:
     if cfg.coarse_plane:
         out.append(coarse_planes(x, oct_[:, 0] * float(side), cfg.coarse_plane, cfg.coarse_iters).to(x.dtype))
     return torch.cat(out, dim=1)
+
+
+def cf_head(cfg: ModelConfig, z: torch.Tensor, planes: torch.Tensor) -> torch.Tensor:
+    """The output cf of a net's last pre-activation ``z`` (N, 1, H, W): ``(tanh z + 1) / 2``, or with
+    ``cfg.coarse_prior`` ``sigmoid(2 z + logit(prior))``, the prior being the open-rule coarse cf plane of
+    ``planes`` (:func:`with_planes`'s output) clamped to [1e-4, 1 - 1e-4]. The two agree for a prior of 1/2.
+
+    Example:
+        >>> cfg = ModelConfig(coarse_plane=2, coarse_prior=True)
+        >>> planes = torch.full((1, plane_count(cfg), 2, 2), 0.25)
+        >>> round(float(cf_head(cfg, torch.zeros(1, 1, 2, 2), planes)[0, 0, 0, 0]), 6)
+        0.25
+    """
+    if not cfg.coarse_prior:
+        return (torch.tanh(z) + 1.0) * 0.5
+    p = planes[:, cfg.in_channels + int(cfg.octile_plane)][:, None].float().clamp(1e-4, 1.0 - 1e-4)
+    return torch.sigmoid(2.0 * z.float() + torch.log(p) - torch.log1p(-p)).to(z.dtype)
+
+
+def zero_head(cfg: ModelConfig, conv: nn.Conv2d) -> None:
+    """Zero the output layer of a ``coarse_prior`` net, so that it starts as its prior."""
+    if cfg.coarse_prior:
+        nn.init.zeros_(conv.weight)
+        nn.init.zeros_(conv.bias)
 
 
 def _norm(channels: int, groups: int) -> nn.GroupNorm:
@@ -405,6 +435,7 @@ class Decoder(nn.Module):
                                                    Upsample(cfg.hidden)) for _ in range(cfg.stages)])
         self.norm = _norm(cfg.hidden, cfg.norm_groups)
         self.conv_out = nn.Conv2d(cfg.hidden, 1, 3, 1, 1)
+        zero_head(cfg, self.conv_out)
 
 
 class UPathNet(nn.Module):
@@ -451,7 +482,8 @@ class UPathNet(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         self.check_input(x)
         cfg = self.config
-        feats = self.encoder(with_planes(cfg, x))
+        planes = with_planes(cfg, x)
+        feats = self.encoder(planes)
         z = self.transformer(self.pos(feats[-1]))
         gates = getattr(self, "skip_gates", None)
         if cfg.skips:
@@ -463,7 +495,7 @@ class UPathNet(nn.Module):
                 s = feats[-2 - k]  # encoder output at this decoder stage's resolution
                 z = z + (s if gates is None else gates[k + 1] * s)
         z = self.decoder.conv_out(F.silu(self.decoder.norm(z)))
-        return (torch.tanh(z) + 1.0) * 0.5
+        return cf_head(cfg, z, planes)
 
 
 def count_parameters(model: nn.Module) -> int:

@@ -114,6 +114,8 @@ class TrainConfig:
     coarse_plane: int = _h("0 = off; else a pooling factor f (2 or 4): four extra input planes computed in the "
                            "net, the cf estimate of exact shortest paths on the grid pooled by f and where it is "
                            "known, under an open and a closed pooling rule (upathfinder.nn.coarse; docs/models.md)", 0)
+    coarse_prior: bool = _h("with coarse_plane: the net corrects the open-rule coarse cf (output layer zero at the "
+                            "start: an untrained net plans as the coarse shortest paths do)", False)
     coarse_iters: int = _h("relaxation rounds of the coarse shortest paths (a fixed count; a block further "
                            "in moves is 'unknown')", 64)
     ema_decay: float = _h("exponential moving average of the weights (0 = off); validation, the planning probe "
@@ -260,6 +262,7 @@ class TrainConfig:
                            heads=self.heads, dropout=self.dropout, skips=self.skips, skip_gate=self.skip_gate,
                            norm_groups=min(32, self.hidden), octile_plane=self.octile_plane, arch=self.arch,
                            coarse_plane=self.coarse_plane, coarse_iters=self.coarse_iters,
+                           coarse_prior=self.coarse_prior,
                            base_width=self.base_width, level_blocks=self.level_blocks)
 
     def to_dict(self) -> dict:
