@@ -130,7 +130,7 @@ def test_the_closed_rule_keeps_a_wall_the_open_rule_loses():
 
 @pytest.mark.parametrize("arch", ["transpath", "compact"])
 def test_nets_read_the_planes(arch):
-    cfg = ModelConfig(arch=arch, skips=arch == "compact", coarse_plane=2)
+    cfg = ModelConfig(arch=arch, skips=arch == "compact", coarse_factor=2, coarse_mode="input")
     assert plane_count(cfg) == 6
     torch.manual_seed(0)
     net = build_model(cfg).eval()
@@ -147,8 +147,10 @@ def test_nets_read_the_planes(arch):
 
 @pytest.mark.parametrize("bad", [3, -2, 16])
 def test_bad_factor_is_refused(bad):
-    with pytest.raises(InputError, match="coarse_plane"):
-        ModelConfig(coarse_plane=bad)
+    with pytest.raises(InputError, match="coarse_factor"):
+        ModelConfig(coarse_factor=bad)
+    with pytest.raises(InputError, match="coarse_mode"):
+        ModelConfig(coarse_factor=2, coarse_mode="sum")
 
 
 def test_onnx_graph_computes_the_planes(tmp_path):
@@ -156,7 +158,8 @@ def test_onnx_graph_computes_the_planes(tmp_path):
     from upathfinder.nn.export import check_onnx, export_onnx
 
     torch.manual_seed(0)
-    net = build_model(ModelConfig(arch="compact", skips=True, coarse_plane=2, coarse_iters=16)).eval()
+    cfg = ModelConfig(arch="compact", skips=True, coarse_factor=2, coarse_mode="input", coarse_iters=16)
+    net = build_model(cfg).eval()
     out = export_onnx(net, tmp_path / "c.onnx", weights_name="coarse-test")
     for size in (64, 40):
         assert check_onnx(out, net, size=size, n=2) < 1e-5
@@ -168,12 +171,13 @@ def test_weights_keep_the_planes_and_old_sidecars_load_without_them(tmp_path):
     from upathfinder.nn.train_config import TrainConfig
     from upathfinder.nn.weights import load_model, read_meta, save_model
 
-    cfg = TrainConfig(out=str(tmp_path), arch="compact", skips=True, coarse_plane=4, coarse_iters=8).model_config()
-    assert (cfg.coarse_plane, cfg.coarse_iters) == (4, 8)
+    cfg = TrainConfig(out=str(tmp_path), arch="compact", skips=True, coarse_factor=4, coarse_mode="input",
+                      coarse_iters=8).model_config()
+    assert (cfg.coarse_factor, cfg.coarse_mode, cfg.coarse_iters) == (4, "input", 8)
     torch.manual_seed(0)
     net = build_model(cfg).eval()
     p = save_model(net, tmp_path / "c", {"name": "coarse-test"})
-    assert read_meta(p)["architecture"]["coarse_plane"] == 4
+    assert read_meta(p)["architecture"]["coarse_factor"] == 4
     back = load_model(p)
     x = torch.from_numpy(np.random.default_rng(0).random((2, 2, 64, 64)) < 0.3).float()
     x[:, 1] = 0
@@ -186,6 +190,27 @@ def test_weights_keep_the_planes_and_old_sidecars_load_without_them(tmp_path):
     q = save_model(plain, tmp_path / "old")
     js = q.with_suffix(".json")
     old = json.loads(js.read_text())
-    del old["architecture"]["coarse_plane"], old["architecture"]["coarse_iters"]
+    for k in ("coarse_factor", "coarse_mode", "coarse_iters"):
+        del old["architecture"][k]
     js.write_text(json.dumps(old))
-    assert load_model(q).config.coarse_plane == 0
+    assert load_model(q).config.coarse_factor == 0
+
+
+@pytest.mark.parametrize("arch", ["transpath", "compact"])
+def test_product_is_the_plain_nets_cf_times_the_open_rule(arch):
+    """Mode 'product' takes a trained net's tensors unchanged and multiplies its cf by the open-rule coarse cf."""
+    plain_cfg = ModelConfig(arch=arch, skips=arch == "compact")
+    torch.manual_seed(0)
+    plain = build_model(plain_cfg).eval()
+    cfg = ModelConfig(**{**plain_cfg.to_dict(), "coarse_factor": 2, "coarse_mode": "product", "coarse_iters": 64})
+    prod = build_model(cfg).eval()
+    prod.load_state_dict(plain.state_dict(), strict=True)
+    assert plane_count(cfg) == 2
+    blocked = np.zeros((64, 64), bool)
+    blocked[:56, 30:34] = True
+    x = _input(blocked, (4, 60))
+    with torch.no_grad():
+        got, base = prod(x), plain(x)
+    open_cf = coarse_planes(x, octile_plane(x[:, 1])[:, 0] * 64, 2, 64)[:, :1]
+    assert torch.allclose(got, base * open_cf, atol=1e-6)
+    assert float(open_cf[0, 0, 4, 2]) < 0.7 and float(got[0, 0, 4, 2]) < float(base[0, 0, 4, 2])

@@ -42,9 +42,10 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-__all__ = ["coarse_planes", "coarse_distance", "COARSE_PLANES", "UNKNOWN"]
+__all__ = ["coarse_planes", "coarse_distance", "COARSE_PLANES", "COARSE_MODES", "UNKNOWN"]
 
 COARSE_PLANES = 4
+COARSE_MODES = ("product", "input", "prior")
 UNKNOWN = 1e6
 _SQRT2 = 2.0 ** 0.5
 _STEPS = [(dr, dc, _SQRT2 if dr and dc else 1.0) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
@@ -73,8 +74,10 @@ def coarse_distance(blocked: torch.Tensor, goal: torch.Tensor, iters: int) -> to
     return d
 
 
-def coarse_planes(x: torch.Tensor, hoct: torch.Tensor, factor: int, iters: int) -> torch.Tensor:
-    """The four coarse planes (open cf, open known, closed cf, closed known) of ``x`` (N, >=2, H, W): (N, 4, H, W).
+def coarse_planes(x: torch.Tensor, hoct: torch.Tensor, factor: int, iters: int,
+                  rules: tuple[str, ...] = ("open", "closed")) -> torch.Tensor:
+    """The coarse planes (per rule: cf, known) of ``x`` (N, >=2, H, W): (N, 2 * len(rules), H, W); by default
+    the four planes open cf, open known, closed cf, closed known.
 
     ``hoct`` (N, H, W) is the octile distance to the goal in cells (:func:`upathfinder.nn.model.octile_plane`
     times ``max(H, W)``). ``H`` and ``W`` must be multiples of ``factor`` (the net's size rule, a multiple of
@@ -87,7 +90,8 @@ def coarse_planes(x: torch.Tensor, hoct: torch.Tensor, factor: int, iters: int) 
     cgoal = F.max_pool2d(goal[:, None], f)[:, 0]
     hoct = hoct.float()
     out = []
-    for blocked in ((share > 0.5).float(), (share >= 0.5).float()):
+    for rule in rules:
+        blocked = ((share > 0.5) if rule == "open" else (share >= 0.5)).float()
         d = coarse_distance(blocked, cgoal, iters)
         known = (d < UNKNOWN * 0.5).float()
         d = F.interpolate(d[:, None], scale_factor=f, mode="nearest")[:, 0]

@@ -183,7 +183,7 @@ class CompactNet(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         self.check_input(x)
         cfg = self.config
-        planes = with_planes(cfg, x)
+        inp, planes = x, with_planes(cfg, x)
         x = self.stem(planes)
         feats = []
         for enc, down in zip(self.encoder, self.down, strict=True):
@@ -199,4 +199,4 @@ class CompactNet(nn.Module):
                 x = x + feats[k]
             x = dec.levels[k](x)
         z = dec.conv_out(F.silu(dec.norm(x)))
-        return cf_head(cfg, z, planes)
+        return cf_head(cfg, z, inp, planes)

@@ -31,10 +31,10 @@ import torch.nn.functional as F
 from torch import nn
 
 from upathfinder.errors import InputError
-from upathfinder.nn.coarse import COARSE_PLANES, coarse_planes
+from upathfinder.nn.coarse import COARSE_MODES, COARSE_PLANES, coarse_planes
 
 __all__ = ["ModelConfig", "UPathNet", "ARCHS", "build_pos_grid", "from_transpath", "count_parameters", "octile_plane",
-           "check_input", "with_planes", "plane_count", "cf_head"]
+           "check_input", "with_planes", "plane_count", "cf_head", "coarse_input"]
 
 #: Network families a :class:`ModelConfig` can describe (``upathfinder.nn.nets.build_model`` builds them).
 ARCHS = ("transpath", "compact")
@@ -75,19 +75,20 @@ class ModelConfig:
     octile_plane: bool = field(default=False, metadata={
         "help": "append a plane computed from the goal plane: octile distance to the goal / max(H, W), so the "
                 "net learns the correction rather than the distance (input stays (N, in_channels, H, W))"})
-    coarse_plane: int = field(default=0, metadata={
-        "help": "0 = off; else a pooling factor f (a power of two dividing 2**stages): append four planes computed "
-                "from the input, the cf estimate of exact shortest paths on the grid pooled by f and where it is "
-                "known, under an open and a closed pooling rule (upathfinder.nn.coarse), so the net sees long "
-                "walls it does not learn from blob maps"})
-    coarse_iters: int = field(default=64, metadata={
+    coarse_factor: int = field(default=0, metadata={
+        "help": "0 = off; else a pooling factor f (a power of two dividing 2**stages): exact shortest paths on the "
+                "grid pooled by f, computed in the net from its input (upathfinder.nn.coarse), used as coarse_mode "
+                "says"})
+    coarse_mode: str = field(default="product", metadata={
+        "help": "how the coarse shortest paths enter: 'product' = the net's cf times the open-rule coarse cf (the "
+                "net's input is unchanged, so any trained net takes it without retraining); 'input' = four planes "
+                "appended to the net's input (open and closed rule: cf and where it is known); 'prior' = 'input' "
+                "and the net corrects the open-rule cf, cf = sigmoid(2 z + logit(prior)), its output layer "
+                "zero-initialised"})
+    coarse_iters: int = field(default=128, metadata={
         "help": "relaxation rounds of the coarse shortest paths (a block whose coarse path needs more moves is "
-                "'unknown': cf 1 there); a fixed count, so the exported graph takes any size; 64 at f = 2 is exact "
-                "on all but 2 of UPF-64's last 1,000 tasks"})
-    coarse_prior: bool = field(default=False, metadata={
-        "help": "with coarse_plane: the net corrects the open-rule coarse estimate instead of predicting cf from "
-                "scratch, cf = sigmoid(2 z + logit(prior)) with the output layer zero-initialised, so an untrained "
-                "net plans exactly as the coarse shortest paths do"})
+                "'unknown': coarse cf 1 there); a fixed count, so the exported graph takes any size; 64 at f = 2 "
+                "is exact on all but 2 of UPF-64's last 1,000 tasks"})
     norm_groups: int = field(default=32, metadata={
         "help": "transpath: GroupNorm groups (must divide hidden); compact uses groups of 8 channels"})
     pos_size: int = field(default=8, metadata={
@@ -123,12 +124,12 @@ class ModelConfig:
         if self.stages < 0 or self.attn_blocks < 0 or self.in_channels < 1 or self.pos_size < 1:
             raise InputError(f"ModelConfig: bad sizes stages={self.stages} attn_blocks={self.attn_blocks} "
                              f"in_channels={self.in_channels} pos_size={self.pos_size}")
-        f = self.coarse_plane
+        f = self.coarse_factor
         if f < 0 or (f and (f & (f - 1) or f > 2 ** self.stages or self.coarse_iters < 1)):
-            raise InputError(f"ModelConfig: coarse_plane={f} must be 0 or a power of two <= 2**stages = "
+            raise InputError(f"ModelConfig: coarse_factor={f} must be 0 or a power of two <= 2**stages = "
                              f"{2 ** self.stages} (coarse_iters={self.coarse_iters} >= 1)")
-        if self.coarse_prior and not self.coarse_plane:
-            raise InputError("ModelConfig: coarse_prior=True needs coarse_plane (a pooling factor)")
+        if self.coarse_mode not in COARSE_MODES:
+            raise InputError(f"ModelConfig: coarse_mode={self.coarse_mode!r} (use one of {', '.join(COARSE_MODES)})")
         if self.skip_gate and not self.skips:
             raise InputError("ModelConfig: skip_gate=True needs skips=True")
         if not 0.0 <= self.dropout < 1.0:  # also NaN, which a sidecar's JSON can hold
@@ -220,52 +221,63 @@ def plane_count(cfg: ModelConfig) -> int:
     """Planes the first convolution reads: the input's, the octile plane, the two coarse planes.
 
     Example:
-        >>> plane_count(ModelConfig(octile_plane=True, coarse_plane=2))
+        >>> plane_count(ModelConfig(octile_plane=True, coarse_factor=2, coarse_mode="input"))
         7
     """
-    return cfg.in_channels + int(cfg.octile_plane) + (COARSE_PLANES if cfg.coarse_plane else 0)
+    return cfg.in_channels + int(cfg.octile_plane) + (COARSE_PLANES if coarse_input(cfg) else 0)
+
+
+def coarse_input(cfg: ModelConfig) -> bool:
+    """Whether the coarse planes are part of the net's input (modes 'input' and 'prior')."""
+    return bool(cfg.coarse_factor) and cfg.coarse_mode != "product"
 
 
 def with_planes(cfg: ModelConfig, x: torch.Tensor) -> torch.Tensor:
     """The network's input: ``x`` plus the planes computed from it (``cfg.octile_plane``: the octile plane of its
-    goal plane, plane 1; ``cfg.coarse_plane``: :func:`upathfinder.nn.coarse.coarse_planes`).
+    goal plane, plane 1; coarse modes 'input' and 'prior': :func:`upathfinder.nn.coarse.coarse_planes`).
 
     Example:
         >>> with_planes(ModelConfig(octile_plane=True), torch.zeros(1, 2, 8, 8)).shape
         torch.Size([1, 3, 8, 8])
     """
-    if not (cfg.octile_plane or cfg.coarse_plane):
+    if not (cfg.octile_plane or coarse_input(cfg)):
         return x
     side = max(x.shape[2], x.shape[3])
     oct_ = octile_plane(x[:, 1].float())
     out = [x]
     if cfg.octile_plane:
         out.append(oct_.to(x.dtype))
-    if cfg.coarse_plane:
-        out.append(coarse_planes(x, oct_[:, 0] * float(side), cfg.coarse_plane, cfg.coarse_iters).to(x.dtype))
+    if coarse_input(cfg):
+        out.append(coarse_planes(x, oct_[:, 0] * float(side), cfg.coarse_factor, cfg.coarse_iters).to(x.dtype))
     return torch.cat(out, dim=1)
 
 
-def cf_head(cfg: ModelConfig, z: torch.Tensor, planes: torch.Tensor) -> torch.Tensor:
-    """The output cf of a net's last pre-activation ``z`` (N, 1, H, W): ``(tanh z + 1) / 2``, or with
-    ``cfg.coarse_prior`` ``sigmoid(2 z + logit(prior))``, the prior being the open-rule coarse cf plane of
-    ``planes`` (:func:`with_planes`'s output) clamped to [1e-4, 1 - 1e-4]. The two agree for a prior of 1/2.
+def cf_head(cfg: ModelConfig, z: torch.Tensor, x: torch.Tensor, planes: torch.Tensor) -> torch.Tensor:
+    """The output cf of a net's last pre-activation ``z`` (N, 1, H, W), its input ``x`` and its input planes
+    (:func:`with_planes`'s output): ``(tanh z + 1) / 2``; coarse mode 'product': that times the open-rule coarse
+    cf; 'prior': ``sigmoid(2 z + logit(prior))``, the prior being the open-rule coarse cf plane clamped to
+    [1e-4, 1 - 1e-4].
 
     Example:
-        >>> cfg = ModelConfig(coarse_plane=2, coarse_prior=True)
+        >>> cfg = ModelConfig(coarse_factor=2, coarse_mode="prior")
         >>> planes = torch.full((1, plane_count(cfg), 2, 2), 0.25)
-        >>> round(float(cf_head(cfg, torch.zeros(1, 1, 2, 2), planes)[0, 0, 0, 0]), 6)
+        >>> round(float(cf_head(cfg, torch.zeros(1, 1, 2, 2), None, planes)[0, 0, 0, 0]), 6)
         0.25
     """
-    if not cfg.coarse_prior:
+    if not cfg.coarse_factor or cfg.coarse_mode == "input":
         return (torch.tanh(z) + 1.0) * 0.5
+    if cfg.coarse_mode == "product":
+        side = max(x.shape[2], x.shape[3])
+        hoct = octile_plane(x[:, 1].float())[:, 0] * float(side)
+        prior = coarse_planes(x, hoct, cfg.coarse_factor, cfg.coarse_iters, rules=("open",))[:, :1].float()
+        return ((torch.tanh(z.float()) + 1.0) * 0.5 * prior).to(z.dtype)
     p = planes[:, cfg.in_channels + int(cfg.octile_plane)][:, None].float().clamp(1e-4, 1.0 - 1e-4)
     return torch.sigmoid(2.0 * z.float() + torch.log(p) - torch.log1p(-p)).to(z.dtype)
 
 
 def zero_head(cfg: ModelConfig, conv: nn.Conv2d) -> None:
-    """Zero the output layer of a ``coarse_prior`` net, so that it starts as its prior."""
-    if cfg.coarse_prior:
+    """Zero the output layer of a coarse-'prior' net, so that it starts as its prior."""
+    if cfg.coarse_factor and cfg.coarse_mode == "prior":
         nn.init.zeros_(conv.weight)
         nn.init.zeros_(conv.bias)
 
@@ -495,7 +507,7 @@ class UPathNet(nn.Module):
                 s = feats[-2 - k]  # encoder output at this decoder stage's resolution
                 z = z + (s if gates is None else gates[k + 1] * s)
         z = self.decoder.conv_out(F.silu(self.decoder.norm(z)))
-        return cf_head(cfg, z, planes)
+        return cf_head(cfg, z, x, planes)
 
 
 def count_parameters(model: nn.Module) -> int:

@@ -111,13 +111,14 @@ class TrainConfig:
     rank_weight: float = _h("weight of the successor-ranking term in the 'l2+rank' loss (its unit is cost^2, "
                             "the L2's cf^2: 0.05 makes the two comparable at the start of a run)", 0.05)
     octile_plane: bool = _h("extra input plane: octile distance to the goal / max(H, W), computed in the net", False)
-    coarse_plane: int = _h("0 = off; else a pooling factor f (2 or 4): four extra input planes computed in the "
-                           "net, the cf estimate of exact shortest paths on the grid pooled by f and where it is "
-                           "known, under an open and a closed pooling rule (upathfinder.nn.coarse; docs/models.md)", 0)
-    coarse_prior: bool = _h("with coarse_plane: the net corrects the open-rule coarse cf (output layer zero at the "
-                            "start: an untrained net plans as the coarse shortest paths do)", False)
-    coarse_iters: int = _h("relaxation rounds of the coarse shortest paths (a fixed count; a block further "
-                           "in moves is 'unknown')", 64)
+    coarse_factor: int = _h("0 = off; else a pooling factor f (2 or 4): exact shortest paths on the grid pooled by "
+                            "f, computed in the net, used as coarse_mode says (upathfinder.nn.coarse; "
+                            "docs/models.md)", 0)
+    coarse_mode: Literal["product", "input", "prior"] = _h(
+        "'product': the net's cf times the open-rule coarse cf | 'input': four coarse planes appended to the net's "
+        "input | 'prior': 'input' and the net corrects the open-rule cf (output layer zero at the start)", "product")
+    coarse_iters: int = _h("relaxation rounds of the coarse shortest paths (a fixed count; a block further in moves "
+                           "is 'unknown')", 128)
     ema_decay: float = _h("exponential moving average of the weights (0 = off); validation, the planning probe "
                           "and the saved weights use the average", 0.0)
     warm_start: str | None = _h("None | 'transpath' | a weights path: initial weights (skip gates at 0)",
@@ -261,8 +262,8 @@ class TrainConfig:
         return ModelConfig(hidden=self.hidden, stages=self.resolved_stages(), attn_blocks=self.attn_blocks,
                            heads=self.heads, dropout=self.dropout, skips=self.skips, skip_gate=self.skip_gate,
                            norm_groups=min(32, self.hidden), octile_plane=self.octile_plane, arch=self.arch,
-                           coarse_plane=self.coarse_plane, coarse_iters=self.coarse_iters,
-                           coarse_prior=self.coarse_prior,
+                           coarse_factor=self.coarse_factor, coarse_mode=self.coarse_mode,
+                           coarse_iters=self.coarse_iters,
                            base_width=self.base_width, level_blocks=self.level_blocks)
 
     def to_dict(self) -> dict:
