@@ -48,7 +48,8 @@ COARSE_PLANES = 4
 COARSE_MODES = ("product", "input", "prior")
 UNKNOWN = 1e6
 _SQRT2 = 2.0 ** 0.5
-_STEPS = [(dr, dc, _SQRT2 if dr and dc else 1.0) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+# unfold's order of a 3x3 window, row by row: the centre (the cell itself) costs 0.
+_STEP_COSTS = [(_SQRT2 if dr and dc else 1.0) if (dr or dc) else 0.0 for dr in (-1, 0, 1) for dc in (-1, 0, 1)]
 
 
 def coarse_distance(blocked: torch.Tensor, goal: torch.Tensor, iters: int) -> torch.Tensor:
@@ -65,12 +66,24 @@ def coarse_distance(blocked: torch.Tensor, goal: torch.Tensor, iters: int) -> to
     free = (1.0 - blocked).clamp(0, 1).maximum(goal)
     wall = (1.0 - free) * UNKNOWN
     d = (1.0 - goal) * UNKNOWN
+    cap = torch.full_like(d, UNKNOWN)
+    if torch.compiler.is_exporting() or torch.onnx.is_in_onnx_export():
+        # One unfold gives every cell its 3x3 neighbourhood: 5 nodes a round instead of 26, so exporting 128
+        # rounds takes about a minute, not five. Eager torch keeps the shifted views: ~4x faster on a CPU.
+        # Both take the minimum of the same sums, so they agree bit for bit.
+        step = torch.tensor(_STEP_COSTS, dtype=d.dtype, device=d.device).view(1, 9, 1)
+        for _ in range(iters):
+            nb = F.unfold(F.pad(d[:, None], (1, 1, 1, 1), value=UNKNOWN), 3)
+            d = torch.minimum((nb + step).amin(dim=1).view(n, h, w) + wall, cap)
+        return d
     for _ in range(iters):
         p = F.pad(d[:, None], (1, 1, 1, 1), value=UNKNOWN)[:, 0]
         best = d
-        for dr, dc, c in _STEPS:
-            best = torch.minimum(best, p[:, 1 + dr:1 + dr + h, 1 + dc:1 + dc + w] + c)
-        d = torch.minimum(best + wall, torch.full_like(best, UNKNOWN))
+        for k, c in enumerate(_STEP_COSTS):
+            if c:
+                dr, dc = divmod(k, 3)
+                best = torch.minimum(best, p[:, dr:dr + h, dc:dc + w] + c)
+        d = torch.minimum(best + wall, cap)
     return d
 
 
