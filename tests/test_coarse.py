@@ -1,36 +1,21 @@
-"""The coarse planes of the cf net (upathfinder.nn.coarse) against scipy's Dijkstra and a BFS on the pooled grid."""
+"""The coarse planes of the cf net (upathfinder.nn.coarse) against scipy's Dijkstra and a BFS on the pooled grid.
+
+The pooled grid's moves are the ``squeeze`` rule's (every diagonal between free cells, no corner rule), so the
+reference is ``tests/reference.scipy_dijkstra(..., "squeeze")``, a graph built cell by cell for scipy."""
 
 from collections import deque
 
 import numpy as np
 import pytest
 import torch
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
+from reference import scipy_dijkstra
 from upathfinder.errors import InputError
 from upathfinder.nn.coarse import UNKNOWN, coarse_distance, coarse_planes
 from upathfinder.nn.model import ModelConfig, octile_plane, plane_count, with_planes
 from upathfinder.nn.nets import build_model
 
 STEPS = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
-
-
-def _graph(blocked: np.ndarray):
-    """The pooled grid as a scipy graph: 8 neighbours, 1 / sqrt 2, no corner rule (built here, not imported)."""
-    h, w = blocked.shape
-    rows, cols, vals = [], [], []
-    for r in range(h):
-        for c in range(w):
-            if blocked[r, c]:
-                continue
-            for dr, dc in STEPS:
-                rr, cc = r + dr, c + dc
-                if 0 <= rr < h and 0 <= cc < w and not blocked[rr, cc]:
-                    rows.append(r * w + c)
-                    cols.append(rr * w + cc)
-                    vals.append(2 ** 0.5 if dr and dc else 1.0)
-    return coo_matrix((vals, (rows, cols)), shape=(h * w, h * w)).tocsr()
 
 
 def _hops(blocked: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
@@ -61,7 +46,7 @@ def _tasks(n, side, density, seed):
 @pytest.mark.parametrize("density", [0.2, 0.4])
 def test_distance_is_scipys_dijkstra_on_the_pooled_grid(density):
     for blocked, goal in _tasks(8, 12, density, seed=int(density * 10)):
-        ref = dijkstra(_graph(blocked), indices=goal[0] * 12 + goal[1]).reshape(12, 12)
+        ref = scipy_dijkstra(blocked, goal, "squeeze")
         g = torch.zeros(1, 12, 12)
         g[0, goal[0], goal[1]] = 1
         d = coarse_distance(torch.from_numpy(blocked).float()[None], g, iters=144)[0].double().numpy()
@@ -73,7 +58,7 @@ def test_distance_is_scipys_dijkstra_on_the_pooled_grid(density):
 def test_fewer_rounds_know_exactly_the_blocks_within_that_many_moves():
     """Round k knows a block iff a path of at most k moves exists (BFS), and never reports less than h*."""
     for blocked, goal in _tasks(6, 14, 0.35, seed=3):
-        ref = dijkstra(_graph(blocked), indices=goal[0] * 14 + goal[1]).reshape(14, 14)
+        ref = scipy_dijkstra(blocked, goal, "squeeze")
         hops = _hops(blocked, goal)
         g = torch.zeros(1, 14, 14)
         g[0, goal[0], goal[1]] = 1
@@ -104,7 +89,7 @@ def test_planes_follow_the_stated_rule(f):
         cg = (goal[0] // f, goal[1] // f)
         for plane, pooled in ((0, share > 0.5), (2, share >= 0.5)):
             pooled[cg] = False
-            ref = dijkstra(_graph(pooled), indices=cg[0] * k + cg[1]).reshape(k, k)
+            ref = scipy_dijkstra(pooled, cg, "squeeze")
             for r in range(side):
                 for c in range(side):
                     d = ref[r // f, c // f]
