@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections import deque
 
 import numpy as np
 
@@ -125,3 +126,19 @@ def grid_tasks(max_side: int = 18, max_density: float = 0.6):
         return grid, tuple(int(x) for x in free[i]), tuple(int(x) for x in free[j])
 
     return draw_task()
+
+
+def bfs_moves(grid, goal, steps):
+    """Fewest moves to ``goal`` over the ``(dr, dc)`` ``steps`` between free cells (inf where unreachable)."""
+    h, w = grid.shape
+    d = np.full((h, w), np.inf)
+    d[goal] = 0
+    q = deque([goal])
+    while q:
+        r, c = q.popleft()
+        for dr, dc in steps:
+            nr, nc = r + dr, c + dc
+            if 0 <= nr < h and 0 <= nc < w and not grid[nr, nc] and d[nr, nc] == np.inf:
+                d[nr, nc] = d[r, c] + 1
+                q.append((nr, nc))
+    return d

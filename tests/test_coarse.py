@@ -3,13 +3,12 @@
 The pooled grid's moves are the ``squeeze`` rule's (every diagonal between free cells, no corner rule), so the
 reference is ``tests/reference.scipy_dijkstra(..., "squeeze")``, a graph built cell by cell for scipy."""
 
-from collections import deque
 
 import numpy as np
 import pytest
 import torch
 
-from reference import scipy_dijkstra
+from reference import bfs_moves, scipy_dijkstra
 from upathfinder.errors import InputError
 from upathfinder.nn.coarse import UNKNOWN, coarse_distance, coarse_planes
 from upathfinder.nn.model import ModelConfig, octile_plane, plane_count, with_planes
@@ -18,20 +17,6 @@ from upathfinder.nn.nets import build_model
 STEPS = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
 
 
-def _hops(blocked: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
-    """Fewest moves to the goal (BFS), inf where unreachable."""
-    h, w = blocked.shape
-    out = np.full((h, w), np.inf)
-    out[goal] = 0
-    q = deque([goal])
-    while q:
-        r, c = q.popleft()
-        for dr, dc in STEPS:
-            rr, cc = r + dr, c + dc
-            if 0 <= rr < h and 0 <= cc < w and not blocked[rr, cc] and out[rr, cc] == np.inf:
-                out[rr, cc] = out[r, c] + 1
-                q.append((rr, cc))
-    return out
 
 
 def _tasks(n, side, density, seed):
@@ -59,7 +44,7 @@ def test_fewer_rounds_know_exactly_the_blocks_within_that_many_moves():
     """Round k knows a block iff a path of at most k moves exists (BFS), and never reports less than h*."""
     for blocked, goal in _tasks(6, 14, 0.35, seed=3):
         ref = scipy_dijkstra(blocked, goal, "squeeze")
-        hops = _hops(blocked, goal)
+        hops = bfs_moves(blocked, goal, STEPS)
         g = torch.zeros(1, 14, 14)
         g[0, goal[0], goal[1]] = 1
         for k in (1, 3, 6):

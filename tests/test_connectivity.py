@@ -1,6 +1,5 @@
 """4-connected search (A*, WA*, Dijkstra, cf) against a plain breadth-first search written here."""
 
-from collections import deque
 
 import numpy as np
 import pytest
@@ -8,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import upathfinder
-from reference import grid_tasks
+from reference import bfs_moves, grid_tasks
 from upathfinder.cli.main import main
 from upathfinder.core.grid import Moves, manhattan
 from upathfinder.errors import InputError
@@ -17,17 +16,7 @@ from upathfinder.planners import get_planner
 
 def bfs(grid, goal):
     """Steps to ``goal`` over straight moves between free cells (inf where unreachable)."""
-    h, w = grid.shape
-    d = np.full((h, w), np.inf)
-    d[goal] = 0
-    q = deque([goal])
-    while q:
-        r, c = q.popleft()
-        for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-            if 0 <= nr < h and 0 <= nc < w and not grid[nr, nc] and d[nr, nc] == np.inf:
-                d[nr, nc] = d[r, c] + 1
-                q.append((nr, nc))
-    return d
+    return bfs_moves(grid, goal, ((-1, 0), (1, 0), (0, -1), (0, 1)))
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
