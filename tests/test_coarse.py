@@ -184,3 +184,15 @@ def test_product_is_the_plain_nets_cf_times_the_open_rule(arch):
     open_cf = coarse_planes(x, octile_plane(x[:, 1])[:, 0] * 64, 2, 64)[:, :1]
     assert torch.allclose(got, base * open_cf, atol=1e-6)
     assert float(open_cf[0, 0, 4, 2]) < 0.7 and float(got[0, 0, 4, 2]) < float(base[0, 0, 4, 2])
+
+
+def test_the_export_rounds_equal_the_eager_rounds_bit_for_bit(monkeypatch):
+    """The exported graph uses one unfold a round, eager torch shifted views: the same minima of the same sums."""
+    rng = np.random.default_rng(11)
+    blocked = torch.from_numpy(rng.random((3, 20, 20)) < 0.35).float()
+    goal = torch.zeros(3, 20, 20)
+    goal[:, 4, 15] = 1
+    eager = coarse_distance(blocked, goal, iters=30)
+    monkeypatch.setattr(torch.compiler, "is_exporting", lambda: True)
+    assert torch.equal(coarse_distance(blocked, goal, iters=30), eager)
+    assert (eager < UNKNOWN / 2).sum() > 100

@@ -1,12 +1,13 @@
-"""A coarse cost-to-go as input planes of the cf network: exact shortest paths on a pooled grid, inside the net.
+"""A coarse cost-to-go inside the cf network: exact shortest paths on a pooled grid, from the net's own input.
 
 The net's hardest job on maps unlike its training maps is global: a long wall or a closed room changes h* far
 from where it is seen, and a cf net trained on blob maps misses it (docs/models.md: mean cf error 0.61 on
 masked_pyramid, 0.27 on recursive_division). Shortest paths on a grid pooled by ``factor`` see those walls for
 the cost of a few hundred array minima. Measured without any learning (A* with h = max(h_oct, factor * D - factor
 * sqrt 2), factor 2, UPF-64's last 100 tasks per topology): 95.5% optimal at 87.2% of A*'s expansions, 7.3 points
-above the WA* curve there, against +4 at 92% for the best net trained so far. The net gets the coarse estimate
-and learns to correct it.
+above the WA* curve there, against +4 at 92% for the best net trained so far. ``ModelConfig.coarse_mode`` says
+how a net uses it: its cf times the open-rule coarse cf ('product', the shipped default), or the planes below as
+extra input ('input', 'prior').
 
 The planes are computed from the input planes (obstacles, goal one-hot) in plain tensor arithmetic, so every
 backend (torch, ONNX, training, the probe) computes the same thing from the same two input planes. For each of
@@ -29,8 +30,8 @@ agree the estimate is good, and which one to trust where they differ is what the
 
 Example:
     >>> x = torch.zeros(1, 2, 8, 8); x[0, 0, :6, 3:5] = 1; x[0, 1, 0, 7] = 1   # a wall open at the bottom
-    >>> from upathfinder.nn.model import octile_plane
-    >>> p = coarse_planes(x, octile_plane(x[:, 1])[:, 0] * 8, factor=2, iters=16)
+    >>> from upathfinder.nn.model import octile_cells
+    >>> p = coarse_planes(x, octile_cells(x), factor=2, iters=16)
     >>> p.shape, float(p[0, 1].min())
     (torch.Size([1, 4, 8, 8]), 1.0)
     >>> float(p[0, 0, 0, 0]), bool(p[0, 2, 0, 0] < 0.6)   # across the wall: open rule loses it, closed sees it
@@ -92,9 +93,9 @@ def coarse_planes(x: torch.Tensor, hoct: torch.Tensor, factor: int, iters: int,
     """The coarse planes (per rule: cf, known) of ``x`` (N, >=2, H, W): (N, 2 * len(rules), H, W); by default
     the four planes open cf, open known, closed cf, closed known.
 
-    ``hoct`` (N, H, W) is the octile distance to the goal in cells (:func:`upathfinder.nn.model.octile_plane`
-    times ``max(H, W)``). ``H`` and ``W`` must be multiples of ``factor`` (the net's size rule, a multiple of
-    ``2**stages``, is checked before this runs, and ``factor`` divides ``2**stages``).
+    ``hoct`` (N, H, W) is the octile distance to the goal in cells (:func:`upathfinder.nn.model.octile_cells`).
+    ``H`` and ``W`` must be multiples of ``factor`` (the net's size rule, a multiple of ``2**stages``, is checked
+    before this runs, and ``factor`` divides ``2**stages``).
     """
     obst = x[:, 0].float()
     goal = x[:, 1].float()

@@ -34,7 +34,7 @@ from upathfinder.errors import InputError
 from upathfinder.nn.coarse import COARSE_MODES, COARSE_PLANES, coarse_planes
 
 __all__ = ["ModelConfig", "UPathNet", "ARCHS", "build_pos_grid", "from_transpath", "count_parameters", "octile_plane",
-           "check_input", "with_planes", "plane_count", "cf_head", "coarse_input"]
+           "check_input", "with_planes", "plane_count", "cf_head", "coarse_input", "octile_cells"]
 
 #: Network families a :class:`ModelConfig` can describe (``upathfinder.nn.nets.build_model`` builds them).
 ARCHS = ("transpath", "compact")
@@ -197,6 +197,17 @@ def octile_plane(goal: torch.Tensor) -> torch.Tensor:
     return (d / float(max(h, w)))[:, None]
 
 
+def octile_cells(x: torch.Tensor) -> torch.Tensor:
+    """Octile distance to the goal in cells, ``(N, H, W)``, of an input ``(N, >=2, H, W)`` (goal one-hot in plane 1).
+
+    Example:
+        >>> x = torch.zeros(1, 2, 4, 4); x[0, 1, 0, 0] = 1
+        >>> round(float(octile_cells(x)[0, 3, 3]), 4)
+        4.2426
+    """
+    return octile_plane(x[:, 1].float())[:, 0] * float(max(x.shape[2], x.shape[3]))
+
+
 def check_input(cfg: ModelConfig, x: torch.Tensor, net: str = "UPathNet") -> None:
     """Raise :class:`InputError` unless ``x`` is ``(N, in_channels, H, W)`` with sides multiples of ``2**stages``.
 
@@ -218,7 +229,8 @@ def check_input(cfg: ModelConfig, x: torch.Tensor, net: str = "UPathNet") -> Non
 
 
 def plane_count(cfg: ModelConfig) -> int:
-    """Planes the first convolution reads: the input's, the octile plane, the two coarse planes.
+    """Planes the first convolution reads: the input's, the octile plane, the four coarse planes (modes 'input' and
+    'prior').
 
     Example:
         >>> plane_count(ModelConfig(octile_plane=True, coarse_factor=2, coarse_mode="input"))
@@ -242,13 +254,11 @@ def with_planes(cfg: ModelConfig, x: torch.Tensor) -> torch.Tensor:
     """
     if not (cfg.octile_plane or coarse_input(cfg)):
         return x
-    side = max(x.shape[2], x.shape[3])
-    oct_ = octile_plane(x[:, 1].float())
     out = [x]
     if cfg.octile_plane:
-        out.append(oct_.to(x.dtype))
+        out.append(octile_plane(x[:, 1].float()).to(x.dtype))
     if coarse_input(cfg):
-        out.append(coarse_planes(x, oct_[:, 0] * float(side), cfg.coarse_factor, cfg.coarse_iters).to(x.dtype))
+        out.append(coarse_planes(x, octile_cells(x), cfg.coarse_factor, cfg.coarse_iters).to(x.dtype))
     return torch.cat(out, dim=1)
 
 
@@ -267,9 +277,7 @@ def cf_head(cfg: ModelConfig, z: torch.Tensor, x: torch.Tensor, planes: torch.Te
     if not cfg.coarse_factor or cfg.coarse_mode == "input":
         return (torch.tanh(z) + 1.0) * 0.5
     if cfg.coarse_mode == "product":
-        side = max(x.shape[2], x.shape[3])
-        hoct = octile_plane(x[:, 1].float())[:, 0] * float(side)
-        prior = coarse_planes(x, hoct, cfg.coarse_factor, cfg.coarse_iters, rules=("open",))[:, :1].float()
+        prior = coarse_planes(x, octile_cells(x), cfg.coarse_factor, cfg.coarse_iters, rules=("open",))[:, :1]
         return ((torch.tanh(z.float()) + 1.0) * 0.5 * prior).to(z.dtype)
     p = planes[:, cfg.in_channels + int(cfg.octile_plane)][:, None].float().clamp(1e-4, 1.0 - 1e-4)
     return torch.sigmoid(2.0 * z.float() + torch.log(p) - torch.log1p(-p)).to(z.dtype)

@@ -10,7 +10,7 @@ from upathfinder.core.dijkstra import dijkstra_batch, learned_heuristic
 from upathfinder.dataset import LabelledDataset, val_seed
 from upathfinder.mapsource import Sources
 from upathfinder.nn.device import autocast_context
-from upathfinder.nn.model import octile_plane
+from upathfinder.nn.model import octile_cells
 from upathfinder.nn.nets import CfNet
 from upathfinder.nn.train_config import TrainConfig
 from upathfinder.progress import progress
@@ -88,7 +88,7 @@ def successor_rank_loss(pred: torch.Tensor, target: torch.Tensor, inputs: torch.
     obst = inputs[:, 0] > 0.5
     goal = inputs[:, 1] > 0.5
     n, hh, ww = t.shape
-    hoct = octile_plane(inputs[:, 1].float())[:, 0] * float(max(hh, ww))
+    hoct = octile_cells(inputs)
     reach = ~obst & ((t > 0) | goal)
     hstar = torch.where(goal, torch.zeros_like(t), hoct / t.clamp_min(1e-12))
     h = torch.where(goal, torch.zeros_like(p), hoct / p.clamp_min(INV_CF_FLOOR))
