@@ -49,6 +49,14 @@ def test_plain_bar_waits_its_interval():
     assert len(lines) == 1 and lines[0].startswith("slow: 100/100 tasks"), lines
 
 
+def test_half_built_bar_closes_quietly():
+    # what a SIGTERM inside tqdm's __init__ leaves behind: tqdm's __del__ then calls close() on it
+    f = io.StringIO()
+    bar = P.PlainBar.__new__(P.PlainBar, total=3, file=f)
+    bar.close()
+    assert f.getvalue() == ""
+
+
 def test_evaluator_prediction_bar_moves_per_batch(monkeypatch, capsys):
     monkeypatch.setattr(P, "PLAIN_INTERVAL_S", 0.0)
     n = 6

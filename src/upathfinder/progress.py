@@ -97,7 +97,8 @@ class PlainBar(tqdm):
         """No cursor moves in a log (several bars just print their lines in turn)."""
 
     def close(self) -> None:
-        if not self.disable and getattr(self, "last_print_t", None) is not None:
+        # getattr, as tqdm's own close does: a signal during __init__ leaves a half-built bar for __del__ to close
+        if not getattr(self, "disable", True) and getattr(self, "last_print_t", None) is not None:
             self._ema_dt = lambda: None  # the last line shows the overall rate
             self._final = True  # so that line says "done in"
             self.display()
