@@ -7,18 +7,23 @@ that curve; the untrained step-0 point is left out of the figure) and prints a M
 checkpoint (for docs/models.md). With ``--per-topology FILE`` it also draws each UPF topology against its own
 WA* curve (runs whose probe logged ``per_topology``): the optimal-found margin and the expansions ratio per
 topology, so a change of the training data shows where it helps; and prints each run's per-topology table at
-its best-ranked checkpoint.
+its best-ranked checkpoint. With ``--budget FILE`` it draws the budget curve across working periods: every
+checkpoint's margin against its run's samples, coloured by the period (the ``sN-`` prefix of the run's name;
+``cpu-`` runs are periods 1-3), and the best margin reached against the training process-hours spent so far,
+runs taken in period order (two runs at once count twice: each is one process of one thread).
 
 Usage::
 
     python scripts/analysis/training_curves.py [training/run-a training/run-b ...]
         [--out docs/img/training_curves.png] [--per-topology docs/img/training_topologies.png]
+        [--budget docs/img/budget_curve.png]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -180,12 +185,98 @@ def topology_table(runs: dict[str, list[dict]]) -> str:
     return "\n".join(lines)
 
 
+def period_of(name: str) -> str:
+    """The working period a run belongs to, from its name: ``s7-...`` is period 7, ``cpu-...`` periods 1-3."""
+    m = re.match(r"s(\d+)-", name)
+    return f"period {m.group(1)}" if m else "periods 1-3"
+
+
+def wall_hours(run: Path) -> float:
+    """A run's training wall time in hours: its last end record's (a resumed run's elapsed time adds up)."""
+    total = 0.0
+    for line in (run / "metrics.jsonl").read_text().splitlines():
+        try:
+            r = json.loads(line)
+        except ValueError:
+            continue
+        if r.get("event") == "end":
+            total = max(total, r.get("elapsed_s", 0.0))
+    return total / 3600
+
+
+def plot_budget(runs: dict[str, list[dict]], hours: dict[str, float], out: Path, title: str) -> list[str]:
+    """The budget curve (see the module docstring); returns one line per period: hours, runs, best checkpoint."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from upathfinder.io.atomic import atomic_open
+
+    def key(name):
+        m = re.match(r"s(\d+)-", name)
+        return (int(m.group(1)) if m else 0, name)
+
+    names = sorted(runs, key=key)
+    periods = list(dict.fromkeys(period_of(n) for n in names))
+    colour = {p: f"C{i}" for i, p in enumerate(periods)}
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(14, 4.6))
+    spent, best, curve, lines = 0.0, None, [], []
+    for p in periods:
+        mine = [n for n in names if period_of(n) == p]
+        top = None
+        for n in mine:
+            pts = [(r, _margin(r["plan"])) for r in runs[n] if r["samples"] > 0]
+            pts = [(r, m) for r, m in pts if m is not None]
+            a1.plot([r["samples"] for r, _ in pts], [m for _, m in pts], "o-", ms=3, lw=1, color=colour[p],
+                    alpha=0.8, label=p if n == mine[0] else None)
+            # a run still going (or killed) has no end record: its last probe's time stands in
+            h = hours[n] or max((r["elapsed_s"] for r in runs[n]), default=0.0) / 3600
+            for r, m in pts:
+                x = spent + min(r["elapsed_s"] / 3600, h)
+                if best is None or m > best:
+                    best = m
+                curve.append((x, best))
+                if top is None or m > top[0]:
+                    top = (m, n, r["samples"], r["plan"]["exp_ratio_mean"])
+            spent += h
+        a2.axvline(spent, color=colour[p], lw=0.8, ls=":")
+        if top is not None:
+            lines.append(f"{p}: {len(mine)} runs, {spent:.1f} process-hours so far; best checkpoint {top[0]:+.1f} "
+                         f"points at {100 * top[3]:.1f}% expansions ({top[1]}, {top[2]:,} samples)")
+    curve.sort()
+    xs, ys, b = [], [], None
+    for x, y in curve:  # best so far, in hours order
+        b = y if b is None else max(b, y)
+        xs.append(x)
+        ys.append(b)
+    a2.step(xs, ys, where="post", color="k")
+    for ax in (a1, a2):
+        ax.axhline(0, color="grey", lw=0.8)
+        ax.grid(alpha=0.3)
+        ax.set_ylabel("optimal found minus WA* there, points")
+    a1.set_xlabel("training samples seen by the run")
+    a1.set_title("every probe checkpoint, coloured by working period", fontsize=9)
+    a1.legend(fontsize=7, loc="lower left")
+    a2.set_xlabel("training process-hours spent, runs in period order (dotted: end of a period)")
+    a2.set_title("best checkpoint so far", fontsize=9)
+    fig.suptitle(f"The budget curve ({title})")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_open(out, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=100)
+    plt.close(fig)
+    return lines
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="*", type=Path, help="run folders (default: every training/*/ with a log)")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "img" / "training_curves.png")
     ap.add_argument("--per-topology", type=Path, default=None,
                     help="also draw each topology against its own WA* curve into this PNG")
+    ap.add_argument("--budget", type=Path, default=None,
+                    help="also draw the budget curve across working periods into this PNG")
     a = ap.parse_args()
     dirs = a.runs or sorted(p.parent for p in (ROOT / "training").glob("*/metrics.jsonl"))
     runs = {d.name: read_run(d) for d in dirs}
@@ -203,6 +294,9 @@ def main() -> int:
             print(f"\nwrote {a.per_topology}", file=sys.stderr)
         else:
             print("no run logged per-topology probe metrics", file=sys.stderr)
+    if a.budget is not None:
+        print("\n" + "\n".join(plot_budget(runs, {d.name: wall_hours(d) for d in dirs}, a.budget, title)))
+        print(f"\nwrote {a.budget}", file=sys.stderr)
     print(f"\nwrote {a.out}", file=sys.stderr)
     return 0
 
