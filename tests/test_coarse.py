@@ -196,3 +196,103 @@ def test_the_export_rounds_equal_the_eager_rounds_bit_for_bit(monkeypatch):
     monkeypatch.setattr(torch.compiler, "is_exporting", lambda: True)
     assert torch.equal(coarse_distance(blocked, goal, iters=30), eager)
     assert (eager < UNKNOWN / 2).sum() > 100
+
+
+def _block_graph_distance(blocked, goal, f, hops):
+    """The linked rule rebuilt from its definition, for scipy: blocks are nodes; B and its neighbour B + D are
+    joined (cost 1 or sqrt 2) when a path of at most ``hops`` fine moves between free cells (squeeze rule)
+    leads from a cell of B to a cell of B + D."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    side = blocked.shape[0]
+    k = side // f
+    free = ~blocked
+    free[goal] = True
+
+    def nbrs(cell):
+        r, c = cell
+        return [(r + dr, c + dc) for dr, dc in STEPS
+                if 0 <= r + dr < side and 0 <= c + dc < side and free[r + dr, c + dc]]
+
+    edges = set()
+    for r in range(side):
+        for c in range(side):
+            if not free[r, c]:
+                continue
+            reach = set(nbrs((r, c)))
+            if hops == 2:
+                reach |= {b for a in list(reach) for b in nbrs(a)}
+            for rr, cc in reach:
+                a, b = (r // f, c // f), (rr // f, cc // f)
+                if a != b and max(abs(a[0] - b[0]), abs(a[1] - b[1])) == 1:
+                    edges.add((a, b))
+    rows = [a[0] * k + a[1] for a, _ in edges]
+    cols = [b[0] * k + b[1] for _, b in edges]
+    vals = [1.0 if a[0] == b[0] or a[1] == b[1] else 2 ** 0.5 for a, b in edges]
+    m = coo_matrix((vals, (rows, cols)), shape=(k * k, k * k)).tocsr()
+    return dijkstra(m, directed=True, indices=(goal[0] // f) * k + goal[1] // f).reshape(k, k)
+
+
+@pytest.mark.parametrize("f,hops", [(2, 1), (2, 2), (4, 2)])
+def test_linked_distance_is_scipys_dijkstra_on_the_block_graph(f, hops):
+    from upathfinder.nn.coarse import linked_moves
+
+    side, known = 16, 0
+    for blocked, goal in _tasks(6, side, 0.45, seed=20 + f + hops):
+        ref = _block_graph_distance(blocked, goal, f, hops)
+        x = _input(blocked, goal)
+        cg = torch.nn.functional.max_pool2d(x[:, 1:2], f)[:, 0]
+        d = coarse_distance(None, cg, iters=64, links=linked_moves(x[:, 0], x[:, 1], f, hops))[0].double().numpy()
+        reach = np.isfinite(ref)
+        assert np.array_equal(reach, d < UNKNOWN / 2)
+        assert np.abs(d[reach] - ref[reach]).max() < 1e-4
+        known += int(reach.sum()) - 1
+    assert known > 12  # not a test of isolated goals
+
+
+def test_two_hops_only_add_moves():
+    from upathfinder.nn.coarse import linked_moves
+
+    rng = np.random.default_rng(4)
+    obst = torch.from_numpy(rng.random((4, 24, 24)) < 0.4).float()
+    goal = torch.zeros(4, 24, 24)
+    goal[:, 5, 5] = 1
+    obst[:, 5, 5] = 0
+    one, two = linked_moves(obst, goal, 2, 1), linked_moves(obst, goal, 2, 2)
+    assert (two <= one).all() and (two < one).any()
+
+
+def test_linked_keeps_a_one_cell_wall_the_open_rule_loses():
+    """A wall one cell thick, at an odd and at an even column: pooled by 2 the open rule drops it (no block is
+    more than half obstacle), the linked rule keeps it, so the far side sees the detour through the gap."""
+    for col in (7, 8):
+        blocked = np.zeros((16, 16), bool)
+        blocked[:14, col] = True  # open at the bottom two rows
+        x = _input(blocked, (0, 15))
+        hoct = octile_plane(x[:, 1])[:, 0] * 16
+        p = coarse_planes(x, hoct, 2, iters=64, rules=("open", "linked"))[0]
+        assert float(p[0, 0, 0]) == 1.0  # open: the octile estimate stands
+        hstar = scipy_dijkstra(blocked, (0, 15), "squeeze")[0, 0]
+        linked_h = 15.0 / float(p[2, 0, 0])  # h_oct / cf
+        assert float(p[2, 0, 0]) < 0.6 and linked_h <= hstar + 1e-6
+
+
+def test_linked_rule_is_for_the_product_mode_only():
+    assert ModelConfig(coarse_factor=2, coarse_rule="linked").coarse_rule == "linked"
+    with pytest.raises(InputError, match="coarse_rule"):
+        ModelConfig(coarse_factor=2, coarse_mode="prior", coarse_rule="linked")
+    with pytest.raises(InputError, match="coarse_rule"):
+        ModelConfig(coarse_factor=2, coarse_rule="closed")
+
+
+def test_linked_product_net_exports_to_onnx(tmp_path):
+    pytest.importorskip("onnxruntime")
+    from upathfinder.nn.export import check_onnx, export_onnx
+
+    torch.manual_seed(0)
+    cfg = ModelConfig(arch="compact", skips=True, coarse_factor=2, coarse_rule="linked", coarse_iters=16)
+    net = build_model(cfg).eval()
+    out = export_onnx(net, tmp_path / "l.onnx", weights_name="linked-test")
+    for size in (64, 40):
+        assert check_onnx(out, net, size=size, n=2) < 1e-5

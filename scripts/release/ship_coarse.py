@@ -1,11 +1,12 @@
-"""Ship a bundled model composed with the coarse planner: the same tensors, cf times the open-rule coarse cf.
+"""Ship a bundled model composed with the coarse planner: the same tensors, cf times the coarse cf.
 
-Usage: python scripts/release/ship_coarse.py SOURCE NAME [--factor 2] [--iters 128] [--note TEXT]
+Usage: python scripts/release/ship_coarse.py SOURCE NAME [--factor 2] [--iters 128] [--rule open|linked] [--note TEXT]
 
 The tensors are copied byte for byte (mode 'product' adds no parameter, ``upathfinder.nn.coarse``); the sidecar
-is the source's, with the architecture's ``coarse_factor`` / ``coarse_mode`` / ``coarse_iters`` set and ``name``,
-``coarse_of`` (the source) and ``note`` added. Nothing is trained: what the composition does is measured in
-docs/models.md ("Session 6").
+is the source's, with the architecture's ``coarse_factor`` / ``coarse_mode`` / ``coarse_iters`` / ``coarse_rule``
+set and ``name``, ``coarse_of`` (the source) and ``note`` added. Nothing is trained: what the composition does is
+measured in
+docs/models.md ("Session 6", "Session 7").
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ def main() -> int:
     ap.add_argument("name")
     ap.add_argument("--factor", type=int, default=2)
     ap.add_argument("--iters", type=int, default=128)
+    ap.add_argument("--rule", default="open", choices=("open", "linked"))
     ap.add_argument("--note", default="")
     a = ap.parse_args()
     src = WEIGHTS / f"{a.source}.safetensors"
@@ -32,7 +34,8 @@ def main() -> int:
         print(f"ship_coarse: {src} not found", file=sys.stderr)
         return 2
     side = json.loads(src.with_suffix(".json").read_text())
-    side["architecture"].update(coarse_factor=a.factor, coarse_mode="product", coarse_iters=a.iters)
+    side["architecture"].update(coarse_factor=a.factor, coarse_mode="product", coarse_iters=a.iters,
+                                coarse_rule=a.rule)
     side.update(name=a.name, coarse_of=a.source, note=a.note)
     sys.path.insert(0, str(WEIGHTS.parents[1]))
     from upathfinder.nn.model import ModelConfig
@@ -40,7 +43,7 @@ def main() -> int:
     ModelConfig.from_dict(side["architecture"])  # refuse a bad factor before writing anything
     shutil.copyfile(src, WEIGHTS / f"{a.name}.safetensors")
     (WEIGHTS / f"{a.name}.json").write_text(json.dumps(side, indent=2, sort_keys=True) + "\n")
-    print(f"shipped {a.name}: tensors of {a.source}, coarse factor {a.factor}, {a.iters} rounds")
+    print(f"shipped {a.name}: tensors of {a.source}, coarse factor {a.factor}, rule {a.rule}, {a.iters} rounds")
     return 0
 
 

@@ -16,7 +16,8 @@ DEFAULT_BATCH_SIZES = (1, 5, 10, 50, 100, 500)
 #: WA* weights that are also rows of Table 1 (the frontier's are :data:`upathfinder.scoring.FRONTIER_WEIGHTS`).
 TABLE_WEIGHTS = (2.0, 5.0, 10.0)
 #: The UPath models this package ships, the default first (reported as missing when absent).
-EXPECTED_UPATH = ("upath-beta-figures-64-noskip-nomask-coarse2", "upath-beta-figures-64-noskip-nomask",
+EXPECTED_UPATH = ("upath-beta-figures-64-noskip-nomask-linked2", "upath-beta-figures-64-noskip-nomask-coarse2",
+                  "upath-beta-figures-64-noskip-nomask",
                   "upath-beta-64-noskip-nomask-coarse2", "upath-beta-figures-64-asym", "upath-beta-figures-64",
                   "upath-uniform-64", "upath-beta-64", "upath-beta-64-noskip",
                   "upath-beta-64-noskip-nomask")
@@ -25,7 +26,7 @@ ABLATION = (("upath-beta-64", "skip connections, masked loss"),
             ("upath-beta-64-noskip-nomask", "no skip connections, plain MSE (no mask)"))
 _DATA_LABELS = {"uniform": "Uniform", "beta": "Beta", "figures": "Fig", "salt": "Salt"}
 _MOD_LABELS = {"noskip": "no skips", "nomask": "no mask", "gate": "skip gate", "ft": "finetuned",
-               "asym": "asymmetric L2", "coarse2": "x coarse planner"}
+               "asym": "asymmetric L2", "coarse2": "x coarse planner", "linked2": "x linked coarse planner"}
 
 
 def _wname(w: float) -> str:

@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from upathfinder.errors import InputError
-from upathfinder.nn.coarse import COARSE_MODES, COARSE_PLANES, coarse_planes
+from upathfinder.nn.coarse import COARSE_MODES, COARSE_PLANES, PRODUCT_RULES, coarse_planes
 
 __all__ = ["ModelConfig", "UPathNet", "ARCHS", "build_pos_grid", "from_transpath", "count_parameters", "octile_plane",
            "check_input", "with_planes", "plane_count", "cf_head", "coarse_input", "octile_cells"]
@@ -80,7 +80,7 @@ class ModelConfig:
                 "grid pooled by f, computed in the net from its input (upathfinder.nn.coarse), used as coarse_mode "
                 "says"})
     coarse_mode: str = field(default="product", metadata={
-        "help": "how the coarse shortest paths enter: 'product' = the net's cf times the open-rule coarse cf (the "
+        "help": "how the coarse shortest paths enter: 'product' = the net's cf times the coarse cf of coarse_rule (the "
                 "net's input is unchanged, so any trained net takes it without retraining); 'input' = four planes "
                 "appended to the net's input (open and closed rule: cf and where it is known); 'prior' = 'input' "
                 "and the net corrects the open-rule cf, cf = sigmoid(2 z + logit(prior)), its output layer "
@@ -89,6 +89,10 @@ class ModelConfig:
         "help": "relaxation rounds of the coarse shortest paths (a block whose coarse path needs more moves is "
                 "'unknown': coarse cf 1 there); a fixed count, so the exported graph takes any size; 64 at f = 2 "
                 "is exact on all but 2 of UPF-64's last 1,000 tasks"})
+    coarse_rule: str = field(default="open", metadata={
+        "help": "mode 'product': which coarse grid: 'open' (a block is blocked when more than half is obstacle; "
+                "one-cell walls vanish) or 'linked' (blocks joined where a fine path of at most two moves joins "
+                "them; one-cell walls along rows and columns stay, upathfinder.nn.coarse.linked_moves)"})
     norm_groups: int = field(default=32, metadata={
         "help": "transpath: GroupNorm groups (must divide hidden); compact uses groups of 8 channels"})
     pos_size: int = field(default=8, metadata={
@@ -130,6 +134,9 @@ class ModelConfig:
                              f"{2 ** self.stages} (coarse_iters={self.coarse_iters} >= 1)")
         if self.coarse_mode not in COARSE_MODES:
             raise InputError(f"ModelConfig: coarse_mode={self.coarse_mode!r} (use one of {', '.join(COARSE_MODES)})")
+        if self.coarse_rule not in PRODUCT_RULES or (self.coarse_rule != "open" and self.coarse_mode != "product"):
+            raise InputError(f"ModelConfig: coarse_rule={self.coarse_rule!r} (one of {', '.join(PRODUCT_RULES)}; "
+                             f"other than 'open' only with coarse_mode 'product', not {self.coarse_mode!r})")
         if self.skip_gate and not self.skips:
             raise InputError("ModelConfig: skip_gate=True needs skips=True")
         if not 0.0 <= self.dropout < 1.0:  # also NaN, which a sidecar's JSON can hold
@@ -264,9 +271,9 @@ def with_planes(cfg: ModelConfig, x: torch.Tensor) -> torch.Tensor:
 
 def cf_head(cfg: ModelConfig, z: torch.Tensor, x: torch.Tensor, planes: torch.Tensor) -> torch.Tensor:
     """The output cf of a net's last pre-activation ``z`` (N, 1, H, W), its input ``x`` and its input planes
-    (:func:`with_planes`'s output): ``(tanh z + 1) / 2``; coarse mode 'product': that times the open-rule coarse
-    cf; 'prior': ``sigmoid(2 z + logit(prior))``, the prior being the open-rule coarse cf plane clamped to
-    [1e-4, 1 - 1e-4].
+    (:func:`with_planes`'s output): ``(tanh z + 1) / 2``; coarse mode 'product': that times the coarse cf of
+    ``cfg.coarse_rule``; 'prior': ``sigmoid(2 z + logit(prior))``, the prior being the open-rule coarse cf plane
+    clamped to [1e-4, 1 - 1e-4].
 
     Example:
         >>> cfg = ModelConfig(coarse_factor=2, coarse_mode="prior")
@@ -277,7 +284,7 @@ def cf_head(cfg: ModelConfig, z: torch.Tensor, x: torch.Tensor, planes: torch.Te
     if not cfg.coarse_factor or cfg.coarse_mode == "input":
         return (torch.tanh(z) + 1.0) * 0.5
     if cfg.coarse_mode == "product":
-        prior = coarse_planes(x, octile_cells(x), cfg.coarse_factor, cfg.coarse_iters, rules=("open",))[:, :1]
+        prior = coarse_planes(x, octile_cells(x), cfg.coarse_factor, cfg.coarse_iters, rules=(cfg.coarse_rule,))[:, :1]
         return ((torch.tanh(z.float()) + 1.0) * 0.5 * prior).to(z.dtype)
     p = planes[:, cfg.in_channels + int(cfg.octile_plane)][:, None].float().clamp(1e-4, 1.0 - 1e-4)
     return torch.sigmoid(2.0 * z.float() + torch.log(p) - torch.log1p(-p)).to(z.dtype)

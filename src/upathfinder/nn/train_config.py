@@ -115,10 +115,13 @@ class TrainConfig:
                             "f, computed in the net, used as coarse_mode says (upathfinder.nn.coarse; "
                             "docs/models.md)", 0)
     coarse_mode: Literal["product", "input", "prior"] = _h(
-        "'product': the net's cf times the open-rule coarse cf | 'input': four coarse planes appended to the net's "
+        "'product': the net's cf times the coarse cf (coarse_rule) | 'input': four coarse planes appended to the net's "
         "input | 'prior': 'input' and the net corrects the open-rule cf (output layer zero at the start)", "product")
     coarse_iters: int = _h("relaxation rounds of the coarse shortest paths (a fixed count; a block further in moves "
                            "is 'unknown')", 128)
+    coarse_rule: Literal["open", "linked"] = _h(
+        "mode 'product': 'open' (blocks more than half obstacle are walls) | 'linked' (blocks joined where a fine "
+        "path of at most two moves joins them: one-cell walls stay)", "open")
     ema_decay: float = _h("exponential moving average of the weights (0 = off); validation, the planning probe "
                           "and the saved weights use the average", 0.0)
     warm_start: str | None = _h("None | 'transpath' | a weights path: initial weights (skip gates at 0)",
@@ -263,7 +266,7 @@ class TrainConfig:
                            heads=self.heads, dropout=self.dropout, skips=self.skips, skip_gate=self.skip_gate,
                            norm_groups=min(32, self.hidden), octile_plane=self.octile_plane, arch=self.arch,
                            coarse_factor=self.coarse_factor, coarse_mode=self.coarse_mode,
-                           coarse_iters=self.coarse_iters,
+                           coarse_iters=self.coarse_iters, coarse_rule=self.coarse_rule,
                            base_width=self.base_width, level_blocks=self.level_blocks)
 
     def to_dict(self) -> dict:
