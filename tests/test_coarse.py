@@ -123,12 +123,16 @@ def test_bad_factor_is_refused(bad):
         ModelConfig(coarse_factor=2, coarse_mode="sum")
 
 
-def test_onnx_graph_computes_the_planes(tmp_path):
+@pytest.mark.parametrize("mode,rule", [("input", "open"), ("product", "linked")])
+def test_onnx_graph_computes_the_planes(tmp_path, mode, rule):
+    # The relaxation (and the linked rule's move costs) are traced into the graph: ONNX must match torch at the
+    # training size and at one the graph pads.
     pytest.importorskip("onnxruntime")
     from upathfinder.nn.export import check_onnx, export_onnx
 
     torch.manual_seed(0)
-    cfg = ModelConfig(arch="compact", skips=True, coarse_factor=2, coarse_mode="input", coarse_iters=16)
+    cfg = ModelConfig(arch="compact", skips=True, coarse_factor=2, coarse_mode=mode, coarse_rule=rule,
+                      coarse_iters=16)
     net = build_model(cfg).eval()
     out = export_onnx(net, tmp_path / "c.onnx", weights_name="coarse-test")
     for size in (64, 40):
@@ -160,7 +164,7 @@ def test_weights_keep_the_planes_and_old_sidecars_load_without_them(tmp_path):
     q = save_model(plain, tmp_path / "old")
     js = q.with_suffix(".json")
     old = json.loads(js.read_text())
-    for k in ("coarse_factor", "coarse_mode", "coarse_iters"):
+    for k in ("coarse_factor", "coarse_mode", "coarse_iters", "coarse_rule"):
         del old["architecture"][k]
     js.write_text(json.dumps(old))
     assert load_model(q).config.coarse_factor == 0
@@ -284,15 +288,3 @@ def test_linked_rule_is_for_the_product_mode_only():
         ModelConfig(coarse_factor=2, coarse_mode="prior", coarse_rule="linked")
     with pytest.raises(InputError, match="coarse_rule"):
         ModelConfig(coarse_factor=2, coarse_rule="closed")
-
-
-def test_linked_product_net_exports_to_onnx(tmp_path):
-    pytest.importorskip("onnxruntime")
-    from upathfinder.nn.export import check_onnx, export_onnx
-
-    torch.manual_seed(0)
-    cfg = ModelConfig(arch="compact", skips=True, coarse_factor=2, coarse_rule="linked", coarse_iters=16)
-    net = build_model(cfg).eval()
-    out = export_onnx(net, tmp_path / "l.onnx", weights_name="linked-test")
-    for size in (64, 40):
-        assert check_onnx(out, net, size=size, n=2) < 1e-5

@@ -30,6 +30,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def _save(fig, out: Path, dpi: int = 100) -> None:
+    """Lay the figure out and write it whole (temp file, then rename), as every figure of this script is."""
+    import matplotlib.pyplot as plt
+
+    from upathfinder.io.atomic import atomic_open
+
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_open(out, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=dpi)
+    plt.close(fig)
+
+
 def read_run(run: Path) -> list[dict]:
     """The probe records of one run, in step order (a resumed run's log holds each step once)."""
     recs = []
@@ -76,7 +89,6 @@ def plot(runs: dict[str, list[dict]], out: Path, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from upathfinder.io.atomic import atomic_open
 
     # The untrained net (2% optimal, ~125% cost) would set the axes' scale; its numbers stay in the table.
     runs = {k: [r for r in v if r["samples"] > 0] for k, v in runs.items()}
@@ -111,11 +123,7 @@ def plot(runs: dict[str, list[dict]], out: Path, title: str) -> None:
     axes[0].set_title("dashed: WA* at the same expansions ratio", fontsize=9)
     axes[3].legend(fontsize=7, loc="lower left")
     fig.suptitle(f"Planning metrics on the probe during training ({title})")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_open(out, "wb") as fh:
-        fig.savefig(fh, format="png", dpi=110)
-    plt.close(fig)
+    _save(fig, out, dpi=110)
 
 
 def _margin(p: dict) -> float | None:
@@ -135,7 +143,6 @@ def plot_topologies(runs: dict[str, list[dict]], out: Path, title: str) -> bool:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from upathfinder.io.atomic import atomic_open
 
     topos = list(next(iter(runs.values()))[0]["plan"]["per_topology"])
     cols = 5
@@ -158,11 +165,7 @@ def plot_topologies(runs: dict[str, list[dict]], out: Path, title: str) -> bool:
             ax.tick_params(labelsize=7)
     axes[0, 0].legend(fontsize=6, loc="lower left")
     fig.suptitle(f"Each topology against its own WA* curve during training ({title})")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_open(out, "wb") as fh:
-        fig.savefig(fh, format="png", dpi=100)
-    plt.close(fig)
+    _save(fig, out)
     return True
 
 
@@ -204,14 +207,15 @@ def wall_hours(run: Path) -> float:
     return total / 3600
 
 
-def plot_budget(runs: dict[str, list[dict]], hours: dict[str, float], out: Path, title: str) -> list[str]:
-    """The budget curve (see the module docstring); returns one line per period: hours, runs, best checkpoint."""
+def plot_budget(runs: dict[str, list[dict]], hours: dict[str, float], out: Path, title: str,
+                shipped: list[tuple[str, float]] = ()) -> list[str]:
+    """The budget curve (see the module docstring); returns one line per period: hours, runs, best checkpoint.
+    ``shipped``: (label, margin) of models measured on the same probe, drawn as dashed levels on the right."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from upathfinder.io.atomic import atomic_open
 
     def key(name):
         m = re.match(r"s(\d+)-", name)
@@ -250,7 +254,11 @@ def plot_budget(runs: dict[str, list[dict]], hours: dict[str, float], out: Path,
         b = y if b is None else max(b, y)
         xs.append(x)
         ys.append(b)
-    a2.step(xs, ys, where="post", color="k")
+    a2.step(xs, ys, where="post", color="k", label="best trained checkpoint so far")
+    for i, (label, margin) in enumerate(shipped):
+        a2.axhline(margin, color=f"C{i + len(periods)}", ls="--", lw=1.2, label=label)
+    if shipped:
+        a2.legend(fontsize=7, loc="center right")
     for ax in (a1, a2):
         ax.axhline(0, color="grey", lw=0.8)
         ax.grid(alpha=0.3)
@@ -261,11 +269,7 @@ def plot_budget(runs: dict[str, list[dict]], hours: dict[str, float], out: Path,
     a2.set_xlabel("training process-hours spent, runs in period order (dotted: end of a period)")
     a2.set_title("best checkpoint so far", fontsize=9)
     fig.suptitle(f"The budget curve ({title})")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_open(out, "wb") as fh:
-        fig.savefig(fh, format="png", dpi=100)
-    plt.close(fig)
+    _save(fig, out)
     return lines
 
 
@@ -277,6 +281,8 @@ def main() -> int:
                     help="also draw each topology against its own WA* curve into this PNG")
     ap.add_argument("--budget", type=Path, default=None,
                     help="also draw the budget curve across working periods into this PNG")
+    ap.add_argument("--shipped", action="append", default=[], metavar="LABEL=MARGIN",
+                    help="with --budget: a model's probe margin (points) drawn as a dashed level; repeatable")
     a = ap.parse_args()
     dirs = a.runs or sorted(p.parent for p in (ROOT / "training").glob("*/metrics.jsonl"))
     runs = {d.name: read_run(d) for d in dirs}
@@ -295,7 +301,8 @@ def main() -> int:
         else:
             print("no run logged per-topology probe metrics", file=sys.stderr)
     if a.budget is not None:
-        print("\n" + "\n".join(plot_budget(runs, {d.name: wall_hours(d) for d in dirs}, a.budget, title)))
+        shipped = [(t.rsplit("=", 1)[0], float(t.rsplit("=", 1)[1])) for t in a.shipped]
+        print("\n" + "\n".join(plot_budget(runs, {d.name: wall_hours(d) for d in dirs}, a.budget, title, shipped)))
         print(f"\nwrote {a.budget}", file=sys.stderr)
     print(f"\nwrote {a.out}", file=sys.stderr)
     return 0

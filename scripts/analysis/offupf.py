@@ -1,0 +1,175 @@
+"""Planning off UPF: Moving-AI-style mazes, rooms and random maps, and the structured training families.
+
+A check of a model's choice on maps UPF does not contain (the project is also judged on real game, room, maze and
+random maps outside this repository): mazes of corridor width 1, 2 and 4 with one-cell walls (recursive
+backtracker, cropped at a random offset), rooms of side 8 and 16 with one-cell walls and random one-cell doors,
+uniform random maps (10-40% obstacles), and the five structured training families of
+:mod:`upathfinder.maps.structured`. Tasks by UPF's rule (:func:`upathfinder.tasks.sample_task`), seeds fixed, so the
+set is a pure function of ``--per`` and ``--seed``. Each model is placed against the WA* curve of these tasks (as
+the training probe does, :class:`upathfinder.nn.probe.PlanningProbe`), overall and per family. The coarse planners
+alone (rules open, linked with one and two moves; f = 2, 128 rounds) are always listed; ``--compose`` also
+multiplies each model's cf by each of them.
+
+Usage::
+
+    python scripts/analysis/offupf.py upath upath-beta-figures-64-noskip-nomask [--compose] [--per 100]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+SIZE = 64
+
+
+def maze(rng: np.random.Generator, width: int) -> np.ndarray:
+    """A recursive-backtracker maze, corridors ``width`` wide, walls one cell, cropped at a random offset."""
+    p = width + 1
+    n = 2 * SIZE // p + 2
+    big = np.ones((n * p + 1, n * p + 1), bool)
+    seen = np.zeros((n, n), bool)
+    stack = [(int(rng.integers(n)), int(rng.integers(n)))]
+    seen[stack[0]] = True
+
+    def carve(r: int, c: int) -> None:
+        big[1 + r * p:1 + r * p + width, 1 + c * p:1 + c * p + width] = False
+
+    carve(*stack[0])
+    while stack:
+        r, c = stack[-1]
+        nb = [(r + dr, c + dc, dr) for dr, dc in ((0, 1), (1, 0), (0, -1), (-1, 0))
+              if 0 <= r + dr < n and 0 <= c + dc < n and not seen[r + dr, c + dc]]
+        if not nb:
+            stack.pop()
+            continue
+        nr, nc, dr = nb[int(rng.integers(len(nb)))]
+        carve(nr, nc)
+        r0, c0 = 1 + min(r, nr) * p, 1 + min(c, nc) * p
+        if dr:
+            big[r0 + width, c0:c0 + width] = False
+        else:
+            big[r0:r0 + width, c0 + width] = False
+        seen[nr, nc] = True
+        stack.append((nr, nc))
+    o = rng.integers(0, big.shape[0] - SIZE, 2)
+    return big[o[0]:o[0] + SIZE, o[1]:o[1] + SIZE].copy()
+
+
+def rooms(rng: np.random.Generator, side: int) -> np.ndarray:
+    """Square rooms of ``side`` cells, one-cell walls, a one-cell door in 80% of the walls, cropped at random."""
+    p = side + 1
+    n = SIZE // p + 2
+    big = np.zeros((n * p + 1, n * p + 1), bool)
+    big[::p, :] = True
+    big[:, ::p] = True
+    for i in range(n):
+        for j in range(n):
+            if rng.random() < 0.8:
+                big[i * p + 1 + rng.integers(side), (j + 1) * p] = False
+            if rng.random() < 0.8:
+                big[(i + 1) * p, j * p + 1 + rng.integers(side)] = False
+    o = rng.integers(0, big.shape[0] - SIZE, 2)
+    return big[o[0]:o[0] + SIZE, o[1]:o[1] + SIZE].copy()
+
+
+def families() -> dict:
+    from upathfinder.maps.registry import STRUCTURED, get_generator
+
+    fam = {"maze-w1": lambda r: maze(r, 1), "maze-w2": lambda r: maze(r, 2), "maze-w4": lambda r: maze(r, 4),
+           "rooms-8": lambda r: rooms(r, 8), "rooms-16": lambda r: rooms(r, 16),
+           "random": lambda r: r.random((SIZE, SIZE)) < r.uniform(0.1, 0.4)}
+    for name in STRUCTURED:
+        fam["struct-" + name] = (lambda g: (lambda r: g(SIZE, r)))(get_generator(name))
+    return fam
+
+
+def build(per: int, seed: int):
+    from upathfinder.io.suite import Suite
+    from upathfinder.progress import progress
+    from upathfinder.tasks import sample_task
+
+    fam = families()
+    rows = []
+    bar = progress(total=per * len(fam), desc="off-UPF tasks", unit="task")
+    for i, (name, gen) in enumerate(fam.items()):
+        rng = np.random.default_rng([seed, i])
+        k = 0
+        while k < per:
+            t = sample_task(gen(rng), rng)
+            if t is not None:
+                rows.append((t, name))
+                k += 1
+                bar.update(1)
+    bar.close()
+    return Suite(np.stack([t.grid for t, _ in rows]), np.array([t.start for t, _ in rows], np.int64),
+                 np.array([t.goal for t, _ in rows], np.int64), np.array([n for _, n in rows]),
+                 np.array([t.cost for t, _ in rows]))
+
+
+def line(tag: str, out: dict) -> str:
+    def pct(x):
+        return "—" if x is None else f"{100 * x:.1f}"
+
+    y = out["wastar_optimal_found"]
+    m = "beyond the curve" if y is None else f"{100 * (out['optimal_found'] - y):+.1f}"
+    head = (f"| {tag} | {pct(out['optimal_found'])} / {100 * out['cost_ratio_mean']:.2f} / "
+            f"{pct(out['exp_ratio_mean'])} | {pct(y)} / {pct(out['wastar_cost_ratio'])} | {m} |")
+    per = []
+    for k, v in out.get("per_topology", {}).items():
+        w = v.get("wastar_optimal_found")
+        per.append(f"{k} {100 * v['optimal_found']:.0f}/{100 * v['exp_ratio_mean']:.0f}/"
+                   + ("out" if w is None else f"{100 * (v['optimal_found'] - w):+.0f}"))
+    return head + " " + ", ".join(per) + " |"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("weights", nargs="*", help="shipped weights names or paths")
+    ap.add_argument("--per", type=int, default=100, help="tasks per family (default 100)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--compose", action="store_true", help="also each model's cf times each coarse cf")
+    a = ap.parse_args()
+    if a.per < 1:
+        print(f"offupf: --per {a.per} must be >= 1", file=sys.stderr)
+        return 2
+    import torch
+
+    from upathfinder.nn.coarse import coarse_planes
+    from upathfinder.nn.infer import predict_cf
+    from upathfinder.nn.model import octile_cells
+    from upathfinder.nn.probe import PlanningProbe
+    from upathfinder.nn.weights import load_model
+
+    models = [load_model(w) for w in a.weights]  # a bad name fails here, before any work
+    s = build(a.per, a.seed)
+    probe = PlanningProbe(s)
+    n = len(s)
+    x = torch.zeros(n, 2, SIZE, SIZE)
+    x[:, 0] = torch.from_numpy(s.maps.astype(np.float32))
+    x[torch.arange(n), 1, torch.from_numpy(s.goals[:, 0]), torch.from_numpy(s.goals[:, 1])] = 1
+
+    def coarse(rule: str, hops: int = 2) -> np.ndarray:
+        return np.concatenate([coarse_planes(x[i:i + 256], octile_cells(x[i:i + 256]), 2, 128, rules=(rule,),
+                                             hops=hops)[:, 0].numpy() for i in range(0, n, 256)]).astype(np.float64)
+
+    planners = {"open rule": coarse("open"), "linked, one move": coarse("linked", 1),
+                "linked, two moves": coarse("linked", 2)}
+    print(f"{n} tasks, {len(s.topologies)} families of {a.per}: {', '.join(s.topologies)}")
+    print("| planner | optimal / cost / expansions, % | WA* there | margin | per family: optimal / expansions / "
+          "margin |\n|---|---|---|---|---|")
+    for tag, c in planners.items():
+        print(line(f"coarse planner, {tag}, alone", probe(c)), flush=True)
+    for name, m in zip(a.weights, models):
+        cf = predict_cf(m, s.maps, s.goals, batch_size=64).astype(np.float64)
+        print(line(name, probe(cf)), flush=True)
+        if a.compose:
+            for tag, c in planners.items():
+                print(line(f"{name} x {tag}", probe(cf * c)), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
