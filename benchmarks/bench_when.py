@@ -240,6 +240,18 @@ def done_figures(repeat: int) -> list[str]:
     return lines
 
 
+def load_sentence(load0: float | None) -> str:
+    """Whether the absolute times can be read as they are: other jobs on the CPU inflate them."""
+    from upathfinder.cpus import usable_cpus
+
+    if load0 is None:
+        return "Load average unknown (no /proc/loadavg): compare within a row and across rows of one map."
+    if load0 < 0.5 * usable_cpus():
+        return f"A quiet machine: 1-minute load average {load0} at the start."
+    return (f"Other jobs shared the CPU: 1-minute load average {load0} at the start, so absolute times are "
+            "inflated; compare within a row and across rows of one map.")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--queries", default="1,10,1000")
@@ -256,11 +268,12 @@ def main() -> None:
     flags = " ".join(f for f in ("avx2", "avx512f", "avx512_vnni", "avx_vnni", "amx_int8", "amx_bf16")
                      if f in _cpu_flags())
     load0 = load_average()
+    wide = "" if any(f in flags for f in ("avx512", "amx", "vnni")) else \
+        " (no AMX, no AVX-512, no VNNI: int8 runs on AVX2's 8-bit multiply-adds)"
     lines = ["## When does the learned heuristic pay? (`benchmarks/bench_when.py`)", "",
-             f"Machine: {machine()}; CPU kind `{cpu_kind()}`, flags {flags or 'none of the wide ones'} (no AMX, "
-             f"no AVX-512, no VNNI: int8 runs on AVX2's 8-bit multiply-adds). Date: {dt.date.today().isoformat()}. "
-             f"The machine was shared with two training runs and other jobs: 1-minute load average {load0} at "
-             "the start, so absolute times are inflated; compare within a row and across rows of one map.", ""]
+             f"Machine: {machine()}; CPU kind `{cpu_kind()}`, flags {flags or 'none of the wide ones'}{wide}. "
+             f"Date: {dt.date.today().isoformat()}. {load_sentence(load0)}", "",
+             f"Command: `{' '.join(['python benchmarks/bench_when.py', *sys.argv[1:]])}`.", ""]
     body = when_table(ks, a.backends.split(","), a.repeat, a.max_searches)
     lines += [f"Network threads: {describe_threads()}.", "", *body, "",
               "FLOPs of one prediction (the shipped default, torch's counter; 1 multiply-add = 2):", "",

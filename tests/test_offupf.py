@@ -59,3 +59,17 @@ def test_build_is_a_pure_function_of_seed_and_its_costs_are_exact(offupf):
     for i in range(0, len(a), 5):
         h = scipy_dijkstra(a.maps[i], tuple(a.goals[i]))
         assert h[tuple(a.starts[i])] == pytest.approx(a.cost[i], rel=1e-9)
+
+
+def test_real_crops_are_windows_of_the_given_maps(offupf, tmp_path):
+    rng = np.random.default_rng(0)
+    stack = rng.random((3, 100, 90)) < 0.3
+    np.savez(tmp_path / "city.npz", maps_100=stack, names_100=np.array(["a", "b", "c"]), small=stack[:, :10, :10])
+    fam = offupf.real_families([str(tmp_path / "city.npz")])
+    assert list(fam) == ["crop-city-100"]  # string arrays and maps smaller than a window are not families
+    for _ in range(5):
+        w = fam["crop-city-100"](rng)
+        assert w.shape == (offupf.SIZE, offupf.SIZE)
+        hits = [(k, r, c) for k in range(3) for r in range(100 - offupf.SIZE + 1) for c in range(90 - offupf.SIZE + 1)
+                if np.array_equal(stack[k, r:r + offupf.SIZE, c:c + offupf.SIZE], w)]
+        assert hits

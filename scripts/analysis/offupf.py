@@ -13,6 +13,10 @@ multiplies each model's cf by each of them.
 Usage::
 
     python scripts/analysis/offupf.py upath upath-beta-figures-64-noskip-nomask [--compose] [--per 100]
+        [--real ../shared/data/movingai_bg512/bg512.npz,../shared/data/movingai_street/street.npz]
+
+``--real`` adds random 64x64 windows of real maps at their own resolution (UPF's baldurs_gate and street are whole
+maps downsampled, so a native-resolution crop is another kind of map: long thin walls, open halls, city blocks).
 """
 
 from __future__ import annotations
@@ -75,7 +79,30 @@ def rooms(rng: np.random.Generator, side: int) -> np.ndarray:
     return big[o[0]:o[0] + SIZE, o[1]:o[1] + SIZE].copy()
 
 
-def families() -> dict:
+def crops(maps: np.ndarray):
+    """Random SIZE x SIZE windows of real maps at their own resolution (UPF downsamples whole maps instead)."""
+    def gen(rng: np.random.Generator) -> np.ndarray:
+        m = maps[int(rng.integers(len(maps)))]
+        r, c = rng.integers(0, m.shape[0] - SIZE + 1), rng.integers(0, m.shape[1] - SIZE + 1)
+        return m[r:r + SIZE, c:c + SIZE].copy()
+    return gen
+
+
+def real_families(paths: list[str]) -> dict:
+    """``crop-<name>`` families from ``.npz`` files of boolean map stacks (True = obstacle): every array of three
+    dimensions at least SIZE on a side, e.g. ``../shared/data/movingai_bg512/bg512.npz``'s ``maps``."""
+    fam = {}
+    for path in paths:
+        with np.load(path, allow_pickle=False) as d:
+            for key in d.files:
+                a = d[key]
+                if a.dtype == bool and a.ndim == 3 and min(a.shape[1:]) >= SIZE:
+                    stem = path.rsplit("/", 1)[-1].removesuffix(".npz")
+                    fam[f"crop-{stem}" + ("" if key == "maps" else "-" + key.removeprefix("maps_"))] = crops(a)
+    return fam
+
+
+def families(real: list[str] = ()) -> dict:
     from upathfinder.maps.registry import STRUCTURED, get_generator
 
     fam = {"maze-w1": lambda r: maze(r, 1), "maze-w2": lambda r: maze(r, 2), "maze-w4": lambda r: maze(r, 4),
@@ -83,15 +110,16 @@ def families() -> dict:
            "random": lambda r: r.random((SIZE, SIZE)) < r.uniform(0.1, 0.4)}
     for name in STRUCTURED:
         fam["struct-" + name] = (lambda g: (lambda r: g(SIZE, r)))(get_generator(name))
+    fam.update(real_families(list(real)))
     return fam
 
 
-def build(per: int, seed: int):
+def build(per: int, seed: int, real: list[str] = ()):
     from upathfinder.io.suite import Suite
     from upathfinder.progress import progress
     from upathfinder.tasks import sample_task
 
-    fam = families()
+    fam = families(real)
     rows = []
     bar = progress(total=per * len(fam), desc="off-UPF tasks", unit="task")
     for i, (name, gen) in enumerate(fam.items()):
@@ -131,10 +159,21 @@ def main() -> int:
     ap.add_argument("--per", type=int, default=100, help="tasks per family (default 100)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--compose", action="store_true", help="also each model's cf times each coarse cf")
+    ap.add_argument("--real", default="", help="comma-separated .npz files of real maps: adds random 64x64 crops "
+                                               "of them at native resolution (real_families)")
     a = ap.parse_args()
     if a.per < 1:
         print(f"offupf: --per {a.per} must be >= 1", file=sys.stderr)
         return 2
+    real = [p for p in a.real.split(",") if p]
+    for p in real:
+        try:
+            if not real_families([p]):
+                print(f"offupf: {p}: no boolean map stack of side >= {SIZE}", file=sys.stderr)
+                return 2
+        except (OSError, ValueError) as e:
+            print(f"offupf: {p}: {e}", file=sys.stderr)
+            return 2
     import torch
 
     from upathfinder.nn.coarse import coarse_planes
@@ -144,7 +183,7 @@ def main() -> int:
     from upathfinder.nn.weights import load_model
 
     models = [load_model(w) for w in a.weights]  # a bad name fails here, before any work
-    s = build(a.per, a.seed)
+    s = build(a.per, a.seed, real)
     probe = PlanningProbe(s)
     n = len(s)
     x = torch.zeros(n, 2, SIZE, SIZE)
