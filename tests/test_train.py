@@ -114,6 +114,26 @@ def _longest_step_and_validation(recs: list[dict], batch_size: int) -> tuple[flo
     return max(steps, default=0.0), max(vals, default=0.0)
 
 
+def test_a_validation_that_spends_the_budget_ends_the_run_there(tmp_path, monkeypatch):
+    # The budget runs out during the periodic validation at step 5: the run stops at step 5, with that validation
+    # as its last, instead of taking step 6 and validating again past the budget (CI of d5c8f0d saw two).
+    n_val = {"n": 0}
+    validate = T.Trainer.validate
+
+    def counting(self, *a, **kw):
+        out = validate(self, *a, **kw)
+        n_val["n"] += 1
+        return out
+
+    monkeypatch.setattr(T.Trainer, "validate", counting)
+    monkeypatch.setattr(T, "over_budget", lambda cfg, elapsed: n_val["n"] >= 2)  # step 0's and step 5's
+    s = T.train(cfg(tmp_path, samples=64, epochs=1, val_every_steps=5, time_budget_s=1e6, budget_mode="stop"))
+    recs = _records(tmp_path)
+    assert s["stop"] == "time_budget" and s["step"] == 5
+    assert [r["step"] for r in recs if r["event"] == "val"] == [0, 5]
+    assert n_val["n"] == 2
+
+
 @pytest.mark.parametrize("mode", ["stop", "fit"])
 def test_time_budget_is_a_cap(tmp_path, mode):
     # A recipe of thousands of steps and an 8 s budget (well above this tiny net's set-up, even on a loaded

@@ -446,6 +446,7 @@ class Trainer:
                 val["best_plan"] = self.best_plan
             self.write({"event": "val", "step": self.step_count, "samples": self.samples_seen,
                         "elapsed_s": self.elapsed(), **val, "best_val": self.best})
+        self.validated_at = self.step_count
         self.dd.barrier()
         return val
 
@@ -485,7 +486,7 @@ class Trainer:
         last_val: dict = {}
         first_step, eta_t = self.step_count, None
         if self.step_count == 0 and not resumed and not self.over_budget():
-            last_val, self.validated_at = self.validate(self.fit_val), 0
+            last_val = self.validate(self.fit_val)
         while self.step_count < self.total_steps:
             if self.over_budget():
                 stop_reason = "time_budget"  # spent before the first step of this invocation
@@ -519,6 +520,10 @@ class Trainer:
                     if last_val.get("val_loss") is not None:
                         bar.set_postfix(loss=f"{float(loss):.4g}", val=f"{last_val['val_loss']:.4g}",
                                         refresh=False)
+                    # A validation that ran past the budget (or into a signal) ends the run here: one more step
+                    # would only buy a second validation past it (the final one is skipped: this state is validated).
+                    flags[1], flags[2] = dd.broadcast_flags([float(over_budget(cfg, self.elapsed())),
+                                                             float(stopper.hit)])
                 if flags[0] or flags[1] or flags[2]:
                     self.save()
                     last_ckpt_t = time.perf_counter()
