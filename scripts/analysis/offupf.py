@@ -102,7 +102,7 @@ def real_families(paths: list[str]) -> dict:
     return fam
 
 
-def families(real: list[str] = ()) -> dict:
+def families(real: dict | None = None) -> dict:
     from upathfinder.maps.registry import STRUCTURED, get_generator
 
     fam = {"maze-w1": lambda r: maze(r, 1), "maze-w2": lambda r: maze(r, 2), "maze-w4": lambda r: maze(r, 4),
@@ -110,11 +110,11 @@ def families(real: list[str] = ()) -> dict:
            "random": lambda r: r.random((SIZE, SIZE)) < r.uniform(0.1, 0.4)}
     for name in STRUCTURED:
         fam["struct-" + name] = (lambda g: (lambda r: g(SIZE, r)))(get_generator(name))
-    fam.update(real_families(list(real)))
+    fam.update(real or {})
     return fam
 
 
-def build(per: int, seed: int, real: list[str] = ()):
+def build(per: int, seed: int, real: dict | None = None):
     from upathfinder.io.suite import Suite
     from upathfinder.progress import progress
     from upathfinder.tasks import sample_task
@@ -165,15 +165,17 @@ def main() -> int:
     if a.per < 1:
         print(f"offupf: --per {a.per} must be >= 1", file=sys.stderr)
         return 2
-    real = [p for p in a.real.split(",") if p]
-    for p in real:
+    real = {}  # read once, here: a bad file is refused before any work
+    for p in (p for p in a.real.split(",") if p):
         try:
-            if not real_families([p]):
+            fam = real_families([p])
+            if not fam:
                 print(f"offupf: {p}: no boolean map stack of side >= {SIZE}", file=sys.stderr)
                 return 2
         except (OSError, ValueError) as e:
             print(f"offupf: {p}: {e}", file=sys.stderr)
             return 2
+        real.update(fam)
     import torch
 
     from upathfinder.nn.coarse import coarse_planes
