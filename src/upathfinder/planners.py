@@ -22,7 +22,7 @@ import numpy as np
 
 from upathfinder.core.astar import BatchResult, astar, astar_batch, check_heuristic, check_weight
 from upathfinder.core.costs import check_costs
-from upathfinder.core.dijkstra import dijkstra_batch, learned_heuristic
+from upathfinder.core.dijkstra import dijkstra_batch
 from upathfinder.core.flowfield import descend, descend_batch, flow_field
 from upathfinder.core.focal import bounded_astar, bounded_batch, check_bound, focal_batch, focal_search
 from upathfinder.core.grid import Diagonal, Moves, check_cell, check_grid, octile_batch
@@ -30,10 +30,11 @@ from upathfinder.core.jps import check_jps, jps, jps_batch
 from upathfinder.core.result import SearchResult
 from upathfinder.devices import check_device
 from upathfinder.errors import InputError
+from upathfinder.heuristics import Coarse, Heuristic, Network, default_upath
 
-__all__ = ["Planner", "AStarPlanner", "OraclePlanner", "LearnedPlanner", "HeuristicPlanner", "GuidedPlanner",
-           "BoundedPlanner", "FocalPlanner", "JPSPlanner", "FlowFieldPlanner", "PreparedGoal", "get_planner",
-           "PLANNER_HELP", "FOCAL_DEFAULT_KEY", "PlannerSpec", "PlannerKind", "PlannerOptions", "KINDS",
+__all__ = ["Planner", "AStarPlanner", "CoarsePlanner", "OraclePlanner", "LearnedPlanner", "HeuristicPlanner",
+           "GuidedPlanner", "BoundedPlanner", "FocalPlanner", "JPSPlanner", "FlowFieldPlanner", "PreparedGoal",
+           "get_planner", "PLANNER_HELP", "FOCAL_DEFAULT_KEY", "PlannerSpec", "PlannerKind", "PlannerOptions", "KINDS",
            "register_kind", "planner_help", "SearchSpec", "share_guides", "octile_batch"]
 
 #: FOCAL order of ``focal:B``: g + the learned h. Measured on UPF-64 (docs/benchmarks.md, bench_bounds.py):
@@ -491,56 +492,98 @@ class HeuristicPlanner(Planner):
 
 
 @dataclass
+class CoarsePlanner(Planner):
+    """A* with the coarse planner's heuristic (:mod:`upathfinder.core.coarse`): exact distances on the linked
+    block graph (2x2 blocks), drawn per cell. Torch-free; near-optimal, not admissible (measured: 99% optimal
+    paths, the worst 100.4% of optimal); 8-connected unit-cost grids only.
+
+    Example:
+        >>> g = np.zeros((16, 16), bool); g[:15, 8] = True
+        >>> a, c = get_planner("astar").plan(g, (0, 0), (0, 15)), get_planner("coarse").plan(g, (0, 0), (0, 15))
+        >>> round(c.cost, 3) == round(a.cost, 3), c.expansions < a.expansions
+        (True, True)
+    """
+
+    source: Coarse = field(default_factory=Coarse)
+
+    def check_rules(self, diagonal, connectivity=None, *, costs=False):
+        self.source.check(Moves.of(diagonal, connectivity), costs, self.name)
+
+    def heuristics(self, grids, goals, moves, batch_size=32):
+        return self.source.maps(grids if grids.ndim == 3 else grids[None], np.asarray(goals), Moves.of(moves))
+
+    def heuristic_key(self):
+        own = type(self).heuristics is CoarsePlanner.heuristics and self.search_spec().kind != "solve"
+        return self.source.key() if own else super().heuristic_key()
+
+
+@dataclass
 class LearnedPlanner(Planner):
-    """A* with h = h_oct / clip(cf, 1e-9, 1) (:func:`~upathfinder.core.dijkstra.learned_heuristic`), cf predicted
-    by a network (``upath`` or ``transpath``)."""
+    """A* with a learned heuristic: a network's h = h_oct / clip(cf, 1e-9, 1)
+    (:func:`~upathfinder.core.dijkstra.learned_heuristic`), times whatever the planner composes it with
+    (:mod:`upathfinder.heuristics`). ``weights="upath"`` is the default composition
+    (:func:`~upathfinder.heuristics.default_upath`: the default network up to 64x64, times the coarse planner);
+    any other weights name or file is that network alone."""
 
     weights: str = "upath"
     device: str = "cpu"
     fast: bool = False
     backend: str = "auto"
-    _model: object = field(default=None, init=False, repr=False)
+    source: Heuristic | None = None
 
     def __post_init__(self):
         self.learned = True
         check_device(self.device)  # the syntax now; availability when the weights load (nn.device.resolve_device)
+        if self.source is None:
+            self.source = (default_upath(self.device, self.fast, self.backend) if self.weights == "upath" else
+                           Network(self.weights, self.device, self.fast, self.backend))
+
+    @property
+    def network(self) -> Network:
+        """The network factor of the heuristic."""
+        return next(p for p in self.source.factors() if isinstance(p, Network))
+
+    def check_rules(self, diagonal, connectivity=None, *, costs=False):
+        self.source.check(Moves.of(diagonal, connectivity), costs, self.name)
 
     def _load(self) -> None:
-        _ = self.model
+        self.source.load()
 
     def _warm_side(self) -> int:
-        return 2 ** int(self.model.config.stages)
+        return self.source.warm_side()
 
     def weights_used(self) -> tuple[str, ...]:
-        return (self.weights,)
+        return self.source.weights_used()
 
     @property
     def model(self):
-        if self._model is None:
-            from upathfinder.nn.weights import load_model
+        return self.network.model
 
-            self._model = load_model(self.weights, device=self.device)
-        return self._model
-
-    def predict(self, grids: np.ndarray, goals: np.ndarray, batch_size: int = 32) -> np.ndarray:
-        """cf maps (N, H, W) of any map size (``predict_cf`` pads with obstacles and crops back)."""
-        from upathfinder.nn.infer import predict_cf
-
-        return predict_cf(self.model, grids, goals, batch_size=batch_size, device=self.device, fast=self.fast,
-                          backend=self.backend)
+    def predict(self, grids: np.ndarray, goals: np.ndarray, batch_size: int = 32,
+                moves: Moves | Diagonal | str = Diagonal.SQUEEZE) -> np.ndarray:
+        """The cf maps (N, H, W) the search uses, of any map size: the network's prediction for a network
+        alone, else h_oct / h of the composed heuristic (1 at the goal), clipped to [1e-9, 1]."""
+        grids3 = grids if grids.ndim == 3 else grids[None]
+        goals = np.asarray(goals).reshape(-1, 2)
+        if isinstance(self.source, Network):
+            return self.source.cf(grids3, goals, batch_size)
+        h = self.source.maps(grids3, goals, Moves.of(moves), batch_size)
+        base = octile_batch(grids3.shape[1:], goals)
+        if h is None:
+            return np.ones(grids3.shape, dtype=np.float32)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cf = np.where(base > 0, base / np.where(h > 0, h, 1.0), 1.0)
+        return np.clip(np.nan_to_num(cf, nan=1.0), 1e-9, 1.0).astype(np.float32)
 
     def heuristics(self, grids, goals, diagonal, batch_size=32):
         grids3 = grids if grids.ndim == 3 else grids[None]
-        return learned_heuristic(self.predict(grids3, goals, batch_size), np.asarray(goals))
+        h = self.source.maps(grids3, np.asarray(goals), Moves.of(diagonal), batch_size)
+        return octile_batch(grids3.shape[1:], np.asarray(goals)) if h is None else h
 
     def heuristic_key(self):
         if type(self).heuristics is not LearnedPlanner.heuristics or self.search_spec().kind == "solve":
             return super().heuristic_key()
-        return ("learned", str(self.weights), self.device, bool(self.fast), self.backend)
-
-    def __getstate__(self) -> dict:
-        # sent to worker processes without the loaded network (it is loaded again there if ever needed)
-        return {**self.__dict__, "_model": None}
+        return ("learned",) + self.source.key()
 
 
 @dataclass
@@ -796,6 +839,8 @@ for _kind in (
                 learned=True, summary="A* with the learned h (shipped default model, or WEIGHTS)"),
     PlannerKind("transpath", lambda spec, name, o: _learned(name, "transpath", o), learned=True,
                 summary="A* with TransPath's cf model"),
+    PlannerKind("coarse", lambda spec, name, o: CoarsePlanner(name),
+                summary="A* with the coarse planner's h (exact distances on 2x2 blocks; torch-free, near-optimal)"),
     PlannerKind("oracle", lambda spec, name, o: OraclePlanner(name), summary="A* with the exact h*"),
     PlannerKind("jps", lambda spec, name, o: JPSPlanner(name),
                 summary="jump point search (nocut only; expansions count jump points)"),
@@ -855,6 +900,5 @@ def share_guides(planners: Sequence[Planner]) -> None:
     for p in planners:
         if isinstance(p, GuidedPlanner):
             g = p.guide
-            key = (("learned", str(g.weights), g.device, bool(g.fast)) if isinstance(g, LearnedPlanner)
-                   else ("object", id(g)))
+            key = g.heuristic_key() if isinstance(g, LearnedPlanner) else ("object", id(g))
             p.guide = first.setdefault(key, g)

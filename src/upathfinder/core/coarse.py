@@ -1,0 +1,275 @@
+"""The coarse planner: exact shortest paths on a map's *linked block graph*, drawn back as a per-cell heuristic.
+
+A map is cut into ``block`` x ``block`` squares (the last row and column of blocks are smaller when a side is not
+a multiple of ``block``). Two 8-adjacent blocks X and Y are *linked* when a fine path of at most two legal moves
+under the task's move rule (squeeze, cut or nocut) leads from a cell of X to a cell of Y. So a wall one cell
+thick stays a wall at any block size and a passage one cell wide stays open; two moves let a coarse path turn a
+corner as the fine path does. A Dijkstra from the goal's block gives exact coarse distances D (straight link 1,
+diagonal sqrt 2) at any horizon: a whole 1024x1024 maze, not a fixed number of rounds.
+
+The heuristic of a cell c in block X is::
+
+    h(c) = max(h_oct(c), min over Y in {X} and the blocks linked to X of  octile(c, cells of Y) + block * D(Y))
+
+and inf where X has no path to the goal's block (every fine path maps onto a walk of the block graph, so such a
+cell cannot reach the goal). The minimum over the linked neighbours makes h fall towards the block that leads to
+the goal inside every block, instead of a plateau per block.
+
+**It is not admissible.** h >= h_oct everywhere, and a cell may get more than its exact h*, where a block's
+cells are not all joined inside it (a wall running through a block) or where the fine path weaves along a block
+border. Measured on 1,500 tasks of UPF-64 / UPF-128 and Moving-AI-like maze, room and random maps
+(docs/benchmarks.md, ``benchmarks/bench_coarse.py``): 99% of the paths A* finds with it are optimal, the worst
+cost 100.4% of optimal. A search with it is a fast near-optimal planner, not an optimal one; for a guaranteed
+bound use ``bounded:B`` / ``focal:B`` with it as the guide.
+
+Only 8-connected grids with unit costs: a 4-connected grid or a cost grid is refused in one line
+(:func:`check_coarse`); the block distances would need other link costs, and the learned planners that multiply
+by this heuristic model unit 8-connected costs too.
+
+Example:
+    >>> import numpy as np
+    >>> g = np.zeros((8, 8), dtype=bool); g[:7, 3] = True     # a wall with a gap at the bottom
+    >>> h = coarse_heuristic(g, (0, 7))
+    >>> from upathfinder.core.dijkstra import dijkstra
+    >>> [round(float(x[0, 0]), 2) for x in (octile(g.shape, (0, 7)), h, dijkstra(g, (0, 7)))]  # h_oct, h, h*
+    [7.0, 14.49, 16.9]
+    >>> bool(np.isinf(h[0, 3])), coarse_graph(g).blocks
+    (True, (4, 4))
+"""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from upathfinder.core._lazy import coarse_kernels as K
+from upathfinder.core.grid import Diagonal, Moves, check_cell, check_grid
+from upathfinder.errors import InputError
+
+__all__ = ["CoarseGraph", "coarse_graph", "coarse_heuristic", "coarse_batch", "block_distances", "check_coarse",
+           "check_block", "DEFAULT_BLOCK", "DEFAULT_HOPS"]
+
+#: Block side of the ``coarse`` planner. Measured (experiments/coarse_native, docs/benchmarks.md): 2 finds the most
+#: optimal paths at every size; 3 and 4 cost less to compute but lose 6-30 points of optimal paths.
+DEFAULT_BLOCK = 2
+#: Fine moves a link may take (1 or 2). 1 keeps fewer links: fewer expansions, but 10-20 points fewer optimal paths.
+DEFAULT_HOPS = 2
+_SQRT2 = 2.0 ** 0.5
+
+
+def check_block(block: object) -> int:
+    """Validate a block side: an integer >= 2 (not a bool).
+
+    Example:
+        >>> check_block(4)
+        4
+    """
+    if isinstance(block, bool) or not isinstance(block, int | np.integer) or int(block) < 2:
+        raise InputError(f"block size must be an integer >= 2, got {block!r}")
+    return int(block)
+
+
+def check_coarse(moves: Moves | Diagonal | str, costs: bool = False, what: str = "the coarse heuristic") -> Moves:
+    """Refuse, in one line, what the coarse heuristic does not plan on: 4-connected grids and cost grids.
+
+    Example:
+        >>> check_coarse("nocut").code
+        2
+        >>> check_coarse(Moves(connectivity=4))  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        upathfinder.errors.InputError: the coarse heuristic searches 8-connected grids only (its block links ...
+    """
+    m = Moves.of(moves)
+    if m.connectivity != 8:
+        raise InputError(f"{what} searches 8-connected grids only (its block links cost 1 and sqrt 2)")
+    if costs:
+        raise InputError(f"{what} plans on unit costs only (its block distances count moves, not cell costs)")
+    return m
+
+
+@dataclass(frozen=True, eq=False)
+class CoarseGraph:
+    """The linked block graph of one map, one move rule and one block size: built once, reused for every goal.
+
+    Attributes:
+        shape: the map's (H, W).
+        block: block side.
+        moves: the move rule the links obey.
+        hops: fine moves a link may take (1 or 2).
+        links: uint8 (Hb, Wb), bit k set when the block is linked to its neighbour in direction k (the kernels'
+            order: up, down, left, right, then the diagonals up-left, up-right, down-left, down-right).
+        build_s: seconds the build took.
+    """
+
+    shape: tuple[int, int]
+    block: int
+    moves: Moves
+    hops: int
+    links: np.ndarray = field(repr=False)
+    blocked: np.ndarray = field(repr=False)
+    build_s: float = 0.0
+
+    @property
+    def blocks(self) -> tuple[int, int]:
+        """(Hb, Wb): the number of block rows and columns."""
+        return tuple(self.links.shape)
+
+    @property
+    def nbytes(self) -> int:
+        """Memory the graph holds (its links and the map's flat copy)."""
+        return int(self.links.nbytes + self.blocked.nbytes)
+
+
+def coarse_graph(grid: np.ndarray, block: int = DEFAULT_BLOCK, diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE,
+                 hops: int = DEFAULT_HOPS) -> CoarseGraph:
+    """Build the linked block graph of ``grid`` (bool (H, W), True = obstacle) under the move rule ``diagonal``
+    (default ``squeeze``, the API's rule; Moving AI's is ``nocut``).
+
+    Example:
+        >>> g = np.zeros((5, 7), dtype=bool)
+        >>> cg = coarse_graph(g, 2)
+        >>> cg.blocks, int(cg.links[0, 0])   # a corner block: right, down and down-right
+        ((3, 4), 138)
+    """
+    grid = check_grid(grid)
+    block = check_block(block)
+    moves = check_coarse(diagonal)
+    if hops not in (1, 2):
+        raise InputError(f"hops must be 1 or 2, got {hops!r}")
+    t0 = time.perf_counter()
+    H, W = grid.shape
+    blocked = np.ascontiguousarray(grid).view(np.uint8).ravel()
+    hb, wb = -(-H // block), -(-W // block)
+    links = np.empty(hb * wb, dtype=np.uint8)
+    K.block_links(blocked, H, W, block, moves.code, hops, links)
+    return CoarseGraph((H, W), block, moves, hops, links.reshape(hb, wb), blocked, time.perf_counter() - t0)
+
+
+class _Buffers(threading.local):
+    def get(self, nb: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        have = getattr(self, "bufs", None)
+        if have is None or have[0].shape[0] != nb:
+            have = self.bufs = (np.empty(nb, dtype=np.float64), np.empty(8 * nb + 8, dtype=np.float64),
+                                np.empty(8 * nb + 8, dtype=np.int64))
+        return have
+
+
+_buffers = _Buffers()
+
+
+def _distances(graph: CoarseGraph, goal: tuple[int, int]) -> np.ndarray:
+    hb, wb = graph.blocks
+    dist, hk, hi = _buffers.get(hb * wb)
+    f = graph.block
+    K.block_dijkstra(graph.links.ravel(), hb, wb, (goal[0] // f) * wb + goal[1] // f, dist, hk, hi)
+    return dist
+
+
+def block_distances(graph: CoarseGraph, goal: Sequence[int]) -> np.ndarray:
+    """Exact coarse distances (Hb, Wb) from every block to the block of ``goal`` (inf where no path).
+
+    Example:
+        >>> block_distances(coarse_graph(np.zeros((4, 6), bool)), (0, 0)).tolist()
+        [[0.0, 1.0, 2.0], [1.0, 1.4142135623730951, 2.414213562373095]]
+    """
+    t = _goal(graph, goal)
+    return _distances(graph, t).copy().reshape(graph.blocks)
+
+
+def _goal(graph: CoarseGraph, goal: Sequence[int]) -> tuple[int, int]:
+    return check_cell(graph.blocked.view(np.bool_).reshape(graph.shape), goal, "goal")
+
+
+def _fill(graph: CoarseGraph, goal: tuple[int, int], out: np.ndarray) -> np.ndarray:
+    dist = _distances(graph, goal)
+    H, W = graph.shape
+    K.coarse_fill(graph.blocked, graph.links.ravel(), dist, H, W, graph.block, goal[0] * W + goal[1], out)
+    return out
+
+
+# A few graphs of recently seen maps, so that many goals on one map (an evaluation, plan --starts, the viewer)
+# build the links once. Keyed by the map's bytes, block, rule and hops.
+_CACHE: OrderedDict[tuple, CoarseGraph] = OrderedDict()
+_CACHE_LOCK = threading.Lock()
+_CACHE_SIZE = 4
+
+
+def _cached_graph(grid: np.ndarray, block: int, moves: Moves, hops: int) -> CoarseGraph:
+    digest = hashlib.blake2b(np.ascontiguousarray(grid).view(np.uint8).tobytes(), digest_size=16).digest()
+    key = (grid.shape, digest, block, moves.code, hops)
+    with _CACHE_LOCK:
+        g = _CACHE.get(key)
+        if g is not None:
+            _CACHE.move_to_end(key)
+            return g
+    g = coarse_graph(grid, block, moves, hops)
+    with _CACHE_LOCK:
+        _CACHE[key] = g
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    return g
+
+
+def coarse_heuristic(grid: np.ndarray | CoarseGraph, goal: Sequence[int],
+                     diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, *, block: int = DEFAULT_BLOCK,
+                     hops: int = DEFAULT_HOPS) -> np.ndarray:
+    """The coarse heuristic (H, W) of every cell to ``goal`` (module docstring): float64, >= the octile
+    distance, inf at obstacles and where the goal cannot be reached.
+
+    Args:
+        grid: bool (H, W), True = obstacle, or a :class:`CoarseGraph` built for it (then ``diagonal``, ``block``
+            and ``hops`` are the graph's).
+        goal: (row, col) of a free cell.
+        diagonal: the move rule (default ``squeeze``, the API's rule; Moving AI's is ``nocut``).
+        block: block side (>= 2).
+        hops: fine moves per link (1 or 2).
+
+    Example:
+        >>> g = np.zeros((6, 6), dtype=bool)
+        >>> bool((coarse_heuristic(g, (5, 5)) == octile(g.shape, (5, 5))).all())   # open map: the octile h
+        True
+    """
+    if isinstance(grid, CoarseGraph):
+        graph = grid
+    else:
+        grid = check_grid(grid)
+        graph = _cached_graph(grid, check_block(block), check_coarse(diagonal), hops)
+    t = _goal(graph, goal)
+    out = np.empty(graph.shape[0] * graph.shape[1], dtype=np.float64)
+    return _fill(graph, t, out).reshape(graph.shape)
+
+
+def coarse_batch(grids: np.ndarray, goals: np.ndarray, diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, *,
+                 block: int = DEFAULT_BLOCK, hops: int = DEFAULT_HOPS) -> np.ndarray:
+    """:func:`coarse_heuristic` for N tasks: grids bool (N, H, W) or (H, W) shared, goals int (N, 2); returns
+    (N, H, W). Each distinct map's graph is built once.
+
+    Example:
+        >>> g = np.zeros((2, 4, 4), dtype=bool)
+        >>> coarse_batch(g, np.array([[0, 0], [3, 3]])).shape
+        (2, 4, 4)
+    """
+    if not isinstance(grids, np.ndarray) or grids.dtype != np.bool_ or grids.ndim not in (2, 3):
+        raise InputError("grids must be a bool array (N, H, W) or (H, W)")
+    goals = np.asarray(goals)
+    g3 = grids[None] if grids.ndim == 2 else grids
+    n = goals.shape[0] if goals.ndim == 2 else -1
+    if goals.ndim != 2 or goals.shape[1] != 2 or g3.shape[0] not in (1, n):
+        raise InputError(f"goals must be (N, 2) for {g3.shape[0]} maps, got shape {goals.shape}")
+    moves = check_coarse(diagonal)
+    block = check_block(block)
+    H, W = g3.shape[1:]
+    out = np.empty((n, H * W), dtype=np.float64)
+    graph = None
+    for j in range(n):
+        if graph is None or g3.shape[0] > 1:
+            graph = _cached_graph(g3[j if g3.shape[0] > 1 else 0], block, moves, hops)
+        _fill(graph, _goal(graph, goals[j]), out[j])
+    return out.reshape(n, H, W)
