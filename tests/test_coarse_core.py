@@ -228,3 +228,33 @@ def test_default_upath_is_net_times_coarse_up_to_64_and_coarse_alone_above():
     t96 = np.array([np.argwhere(~g96[0])[100]])
     np.testing.assert_array_equal(up.heuristics(g96, t96, "nocut"), Coarse().maps(g96, t96, Moves("nocut")))
     assert str(default_upath()) == str(up.source)
+
+
+@settings(max_examples=40, deadline=None)
+@given(grid_tasks(max_side=20, max_density=0.45), st.sampled_from(RULES))
+def test_lazy_search_equals_astar_on_the_precomputed_heuristic(task, rule):
+    from upathfinder.core.coarse import coarse_search
+
+    grid, start, goal = task
+    lazy = coarse_search(grid, start, goal, rule, record_order=True)
+    full = upathfinder.astar(grid, start, goal, heuristic=coarse_heuristic(grid, goal, rule), diagonal=rule,
+                             record_order=True)
+    assert (lazy.found, lazy.cost, lazy.expansions, lazy.generated, lazy.path) == \
+        (full.found, full.cost, full.expansions, full.generated, full.path)
+    assert np.array_equal(lazy.order, full.order)
+
+
+def test_lazy_state_reused_across_starts_and_batch_agree():
+    from upathfinder.core.coarse import coarse_search_batch
+
+    grid = upathfinder.read_map(upathfinder.example_map())
+    rows = upathfinder.read_scen(upathfinder.example_scen())[::64]
+    goal = rows[-1].goal
+    h = coarse_heuristic(grid, goal, "nocut")
+    starts = np.array([r.start for r in rows])
+    many = get_planner("coarse").plan_many(grid, goal, [tuple(s) for s in starts], "nocut")  # one goal state
+    batch = coarse_search_batch(grid, starts, np.repeat(np.array([goal]), len(starts), axis=0), "nocut")
+    ref = upathfinder.astar_batch(grid, starts, np.repeat(np.array([goal]), len(starts), axis=0), heuristics=h,
+                                  diagonal="nocut")
+    assert [r.expansions for r in many] == batch.expansions.tolist() == ref.expansions.tolist()
+    np.testing.assert_array_equal(batch.cost, ref.cost)

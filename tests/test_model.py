@@ -230,7 +230,7 @@ def test_bad_weights_files(tmp_path):
 
 
 def test_upath_name_resolves():
-    assert resolve("upath").name == "upath-beta-figures-64-noskip-nomask-linked2.safetensors"
+    assert resolve("upath").name == "upath-beta-figures-64-noskip-nomask.safetensors"  # the default planner's net
     if not resolve("upath").exists():
         with pytest.raises(WeightsError, match="shipped names"):
             load_model("upath")

@@ -21,6 +21,7 @@ from typing import ClassVar
 import numpy as np
 
 from upathfinder.core.astar import BatchResult, astar, astar_batch, check_heuristic, check_weight
+from upathfinder.core.coarse import coarse_search, coarse_search_batch
 from upathfinder.core.costs import check_costs
 from upathfinder.core.dijkstra import dijkstra_batch
 from upathfinder.core.flowfield import descend, descend_batch, flow_field
@@ -497,6 +498,10 @@ class CoarsePlanner(Planner):
     block graph (2x2 blocks), drawn per cell. Torch-free; near-optimal, not admissible (measured: 99% optimal
     paths, the worst 100.4% of optimal); 8-connected unit-cost grids only.
 
+    The heuristic is computed inside the search, lazily (:func:`~upathfinder.core.coarse.coarse_search`: a cell's
+    h when it is first generated, the block distances only as far as the search reaches), so it has no heuristic
+    phase: its whole time is search time. The same values as :meth:`source`'s maps, which products use.
+
     Example:
         >>> g = np.zeros((16, 16), bool); g[:15, 8] = True
         >>> a, c = get_planner("astar").plan(g, (0, 0), (0, 15)), get_planner("coarse").plan(g, (0, 0), (0, 15))
@@ -509,12 +514,13 @@ class CoarsePlanner(Planner):
     def check_rules(self, diagonal, connectivity=None, *, costs=False):
         self.source.check(Moves.of(diagonal, connectivity), costs, self.name)
 
-    def heuristics(self, grids, goals, moves, batch_size=32):
-        return self.source.maps(grids if grids.ndim == 3 else grids[None], np.asarray(goals), Moves.of(moves))
+    def search_batch(self, grids, starts, goals, heuristics, moves):
+        return coarse_search_batch(grids, starts, goals, moves, block=self.source.block, hops=self.source.hops)
 
-    def heuristic_key(self):
-        own = type(self).heuristics is CoarsePlanner.heuristics and self.search_spec().kind != "solve"
-        return self.source.key() if own else super().heuristic_key()
+    def search(self, grid, start, goal, heuristic, diagonal, record_order=False, costs=None):
+        self.check_rules(diagonal, costs=costs is not None)
+        return coarse_search(grid, start, goal, diagonal, block=self.source.block, hops=self.source.hops,
+                             record_order=record_order)
 
 
 @dataclass

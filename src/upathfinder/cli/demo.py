@@ -17,7 +17,7 @@ from upathfinder.cli.common import add_backend
 __all__ = ["register", "run", "QUICK_PLANNERS"]
 
 #: Table 1 of the default demo: "does it work here" in about a minute (--full adds the rest of the report's).
-QUICK_PLANNERS = ("astar", "wastar:1.5", "wastar:2", "wastar:5", "upath")
+QUICK_PLANNERS = ("astar", "wastar:1.5", "wastar:2", "wastar:5", "coarse", "upath")
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from upathfinder.core._kernels import _DC, _DR, SQRT2, _move_ok, _octile
+from upathfinder.core._kernels import _DC, _DR, SQRT2, _move_ok, coarse_cell_h, heap_pop, heap_push
 
 
 @njit(cache=True, inline="always")
@@ -81,36 +81,12 @@ def block_dijkstra(links, Hb, Wb, tb, dist, hk, hi):
     ``dist`` (inf where no path). ``hk``/``hi``: heap buffers of at least 8 * Hb * Wb + 8 entries."""
     dist[:] = np.inf
     dist[tb] = 0.0
-    hk[0] = 0.0
-    hi[0] = tb
-    n = 1
+    n = heap_push(hk, hi, 0, 0.0, tb)
     while n > 0:
-        d = hk[0]
-        u = hi[0]
-        n -= 1
-        if n > 0:
-            kd = hk[n]
-            ki = hi[n]
-            k = 0
-            while True:
-                c = 2 * k + 1
-                if c >= n:
-                    break
-                if c + 1 < n and hk[c + 1] < hk[c]:
-                    c += 1
-                if hk[c] < kd:
-                    hk[k] = hk[c]
-                    hi[k] = hi[c]
-                    k = c
-                else:
-                    break
-            hk[k] = kd
-            hi[k] = ki
+        d, u, n = heap_pop(hk, hi, n)
         if d > dist[u]:
             continue
         lu = links[u]
-        if lu == 0:
-            continue
         r = u // Wb
         c0 = u - r * Wb
         for k in range(8):
@@ -120,57 +96,17 @@ def block_dijkstra(links, Hb, Wb, tb, dist, hk, hi):
             dv = d + (1.0 if k < 4 else SQRT2)
             if dv < dist[v]:
                 dist[v] = dv
-                j = n
-                while j > 0:
-                    p = (j - 1) >> 1
-                    if dv < hk[p]:
-                        hk[j] = hk[p]
-                        hi[j] = hi[p]
-                        j = p
-                    else:
-                        break
-                hk[j] = dv
-                hi[j] = v
-                n += 1
-
-
-@njit(cache=True, inline="always")
-def _rect_octile(r, c, r0, r1, c0, c1):
-    """Octile distance from cell (r, c) to the nearest cell of the rectangle rows r0..r1, columns c0..c1."""
-    dr = r0 - r if r < r0 else (r - r1 if r > r1 else 0)
-    dc = c0 - c if c < c0 else (c - c1 if c > c1 else 0)
-    if dr < dc:
-        return SQRT2 * dr + (dc - dr)
-    return SQRT2 * dc + (dr - dc)
+                n = heap_push(hk, hi, n, dv, v)
 
 
 @njit(cache=True)
 def coarse_fill(blocked, links, dist, H, W, f, t, out):
-    """The per-cell heuristic (``out``: float64, H*W): the least, over the cell's own block X and the blocks Y
-    linked to X, of (octile distance from the cell to Y's cells) + f * D(Y), at least the octile distance to the
-    goal; inf at obstacles and where X has no path to the goal's block."""
+    """The per-cell heuristic (``out``: float64, H*W) from the block distances ``dist``
+    (:func:`upathfinder.core._kernels.coarse_cell_h`); inf at obstacles."""
     Wb = (W + f - 1) // f
     gr = t // W
     gc = t - gr * W
     for r in range(H):
-        br = r // f
         for c in range(W):
-            bc = c // f
-            x = br * Wb + bc
             i = r * W + c
-            best = f * dist[x]
-            if best == np.inf or blocked[i]:
-                out[i] = np.inf
-                continue
-            lx = links[x]
-            for k in range(8):
-                if not (lx >> k) & 1:
-                    continue
-                yr = br + _DR[k]
-                yc = bc + _DC[k]
-                e = _rect_octile(r, c, yr * f, min(yr * f + f - 1, H - 1), yc * f, min(yc * f + f - 1, W - 1))
-                e += f * dist[yr * Wb + yc]
-                if e < best:
-                    best = e
-            ho = _octile(r, c, gr, gc)
-            out[i] = best if best > ho else ho
+            out[i] = np.inf if blocked[i] else coarse_cell_h(links, dist, H, W, f, Wb, r, c, gr, gc)

@@ -186,9 +186,151 @@ def alloc_workspace(cells):
             np.empty(cells + 1, dtype=np.int64), np.empty(cells + 1, dtype=np.int64))
 
 
+@njit(cache=True, inline="always")
+def heap_push(hk, hi, n, d, v):
+    """Push (d, v) onto the binary min-heap hk/hi of size n; returns the new size."""
+    j = n
+    while j > 0:
+        p = (j - 1) >> 1
+        if d < hk[p]:
+            hk[j] = hk[p]
+            hi[j] = hi[p]
+            j = p
+        else:
+            break
+    hk[j] = d
+    hi[j] = v
+    return n + 1
+
+
+@njit(cache=True, inline="always")
+def heap_pop(hk, hi, n):
+    """Remove the root of the min-heap hk/hi of size n (> 0); returns (d, v, new size)."""
+    d = hk[0]
+    u = hi[0]
+    n -= 1
+    if n > 0:
+        kd = hk[n]
+        ki = hi[n]
+        k = 0
+        while True:
+            c = 2 * k + 1
+            if c >= n:
+                break
+            if c + 1 < n and hk[c + 1] < hk[c]:
+                c += 1
+            if hk[c] < kd:
+                hk[k] = hk[c]
+                hi[k] = hi[c]
+                k = c
+            else:
+                break
+        hk[k] = kd
+        hi[k] = ki
+    return d, u, n
+
+
+@njit(cache=True)
+def coarse_state(links, Hb, Wb, f, tb, sb):
+    """The lazy coarse heuristic of one goal block ``tb``: (links, dist, closed, heap keys, heap items, heap size,
+    f, Wb, sb). A reverse resumable A* (Silver 2005) from tb towards the start's block ``sb`` on the block graph
+    (octile distance in blocks, consistent, so a closed block's distance is exact) runs only as far as
+    :func:`_coarse_h` asks: an ellipse around the start and the goal instead of a Dijkstra's disc."""
+    nb = Hb * Wb
+    dist = np.full(nb, np.inf)
+    done = np.zeros(nb, dtype=np.uint8)
+    hk = np.empty(8 * nb + 8, dtype=np.float64)
+    hi = np.empty(8 * nb + 8, dtype=np.int64)
+    size = np.zeros(1, dtype=np.int64)
+    dist[tb] = 0.0
+    size[0] = heap_push(hk, hi, 0, _block_h(tb, sb, Wb), tb)
+    return links, dist, done, hk, hi, size, f, Wb, sb
+
+
+@njit(cache=True, inline="always")
+def _block_h(u, sb, Wb):
+    r = u // Wb
+    return _octile(r, u - r * Wb, sb // Wb, sb - (sb // Wb) * Wb)
+
+
+@njit(cache=True, inline="always")
+def _settle(cs, b):
+    """Resume the goal's block search until block b is closed, or nothing is left (b unreachable)."""
+    links, dist, done, hk, hi, size, f, Wb, sb = cs
+    n = size[0]
+    while done[b] == 0 and n > 0:
+        key, u, n = heap_pop(hk, hi, n)
+        d = dist[u]
+        if done[u] or key > d + _block_h(u, sb, Wb):
+            continue  # a stale entry: u was pushed again with a shorter distance
+        done[u] = 1
+        lu = links[u]
+        r = u // Wb
+        c = u - r * Wb
+        for k in range(8):
+            if (lu >> k) & 1:
+                v = (r + _DR[k]) * Wb + c + _DC[k]
+                dv = d + (1.0 if k < 4 else SQRT2)
+                if done[v] == 0 and dv < dist[v]:
+                    dist[v] = dv
+                    n = heap_push(hk, hi, n, dv + _block_h(v, sb, Wb), v)
+    size[0] = n
+
+
+@njit(cache=True, inline="always")
+def rect_octile(r, c, r0, r1, c0, c1):
+    """Octile distance from cell (r, c) to the nearest cell of the rectangle rows r0..r1, columns c0..c1."""
+    dr = r0 - r if r < r0 else (r - r1 if r > r1 else 0)
+    dc = c0 - c if c < c0 else (c - c1 if c > c1 else 0)
+    if dr < dc:
+        return SQRT2 * dr + (dc - dr)
+    return SQRT2 * dc + (dr - dc)
+
+
+@njit(cache=True, inline="always")
+def coarse_cell_h(links, dist, H, W, f, Wb, r, c, gr, gc):
+    """The coarse heuristic of cell (r, c) from block distances ``dist`` (the rule of
+    :mod:`upathfinder.core.coarse`): max(h_oct, min over the own block X and the blocks Y linked to it of
+    octile(cell, Y) + f D(Y)); inf where D(X) is inf."""
+    br = r // f
+    bc = c // f
+    x = br * Wb + bc
+    best = f * dist[x]
+    if best == np.inf:
+        return np.inf
+    lx = links[x]
+    for k in range(8):
+        if (lx >> k) & 1:
+            yr = br + _DR[k]
+            yc = bc + _DC[k]
+            e = rect_octile(r, c, yr * f, min(yr * f + f - 1, H - 1), yc * f, min(yc * f + f - 1, W - 1))
+            e += f * dist[yr * Wb + yc]
+            if e < best:
+                best = e
+    ho = _octile(r, c, gr, gc)
+    return best if best > ho else ho
+
+
+@njit(cache=True, inline="always")
+def _coarse_h(cs, H, W, r, c, gr, gc):
+    """:func:`coarse_cell_h` with the blocks it reads settled first."""
+    links = cs[0]
+    f = cs[6]
+    Wb = cs[7]
+    br = r // f
+    bc = c // f
+    x = br * Wb + bc
+    _settle(cs, x)
+    lx = links[x]
+    for k in range(8):
+        if (lx >> k) & 1:
+            _settle(cs, (br + _DR[k]) * Wb + bc + _DC[k])
+    return coarse_cell_h(links, cs[1], H, W, f, Wb, r, c, gr, gc)
+
+
 @njit(cache=True)
 def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
-                 g, seen, closed, parent, pos, k1, k2, node, stamp, order, record, carr, hscale):
+                 g, seen, closed, parent, pos, k1, k2, node, stamp, order, record, carr, hscale, cs=None):
     """One A* search. Returns (found, cost, expansions, generated); fills g/parent/closed under ``stamp``.
 
     With ``record`` the flat index of the j-th expanded node is written to ``order[j]`` while j < len(order)
@@ -197,11 +339,16 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
     OPEN is an indexed binary heap (decrease-key, one entry per node) on k1 = q(f) and
     k2 = -q(g) * 2**bits + index, which orders exactly like (q(f), -q(g), row, col).
     hmode 0: octile heuristic computed on the fly (times ``hscale``); 1: per-cell values in ``harr`` (inf = prune
-    the cell). ``carr``: the per-cell costs, or None (module docstring).
+    the cell). ``carr``: the per-cell costs, or None (module docstring). ``cs``: None, or the state of a goal's
+    coarse heuristic (:func:`coarse_state`), which then replaces ``hmode``: h is computed when a cell is first
+    generated, running the goal's block Dijkstra only as far as that cell needs (the same values as the
+    precomputed :func:`upathfinder.core._coarse_kernels.coarse_fill`).
     """
     gr = t // W
     gc = t % W
-    if hmode == 0:
+    if cs is not None:
+        h0 = _coarse_h(cs, H, W, s // W, s % W, gr, gc)
+    elif hmode == 0:
         h0 = _base_h(s // W, s % W, gr, gc, diag)
         if carr is not None:
             h0 = hscale * h0
@@ -240,7 +387,11 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
                     closed[v] = -1
                 else:
                     in_open = True
-            if hmode == 0:
+            if cs is not None:
+                hv = _coarse_h(cs, H, W, nr, nc, gr, gc)
+                if hv == np.inf:
+                    continue
+            elif hmode == 0:
                 hv = _base_h(nr, nc, gr, gc, diag)
                 if carr is not None:
                     hv = hscale * hv

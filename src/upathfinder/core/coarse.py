@@ -31,6 +31,7 @@ Example:
     >>> g = np.zeros((8, 8), dtype=bool); g[:7, 3] = True     # a wall with a gap at the bottom
     >>> h = coarse_heuristic(g, (0, 7))
     >>> from upathfinder.core.dijkstra import dijkstra
+    >>> from upathfinder.core.grid import octile
     >>> [round(float(x[0, 0]), 2) for x in (octile(g.shape, (0, 7)), h, dijkstra(g, (0, 7)))]  # h_oct, h, h*
     [7.0, 14.49, 16.9]
     >>> bool(np.isinf(h[0, 3])), coarse_graph(g).blocks
@@ -49,18 +50,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from upathfinder.core._lazy import coarse_kernels as K
+from upathfinder.core._lazy import kernels as KS
+from upathfinder.core.astar import BatchResult
 from upathfinder.core.grid import Diagonal, Moves, check_cell, check_grid
+from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
 
-__all__ = ["CoarseGraph", "coarse_graph", "coarse_heuristic", "coarse_batch", "block_distances", "check_coarse",
-           "check_block", "DEFAULT_BLOCK", "DEFAULT_HOPS"]
+__all__ = ["CoarseGraph", "coarse_graph", "coarse_heuristic", "coarse_batch", "coarse_search", "coarse_search_batch",
+           "block_distances", "check_coarse", "check_block", "DEFAULT_BLOCK", "DEFAULT_HOPS"]
 
 #: Block side of the ``coarse`` planner. Measured (experiments/coarse_native, docs/benchmarks.md): 2 finds the most
 #: optimal paths at every size; 3 and 4 cost less to compute but lose 6-30 points of optimal paths.
 DEFAULT_BLOCK = 2
 #: Fine moves a link may take (1 or 2). 1 keeps fewer links: fewer expansions, but 10-20 points fewer optimal paths.
 DEFAULT_HOPS = 2
-_SQRT2 = 2.0 ** 0.5
+_NO_H = np.zeros(1, dtype=np.float64)
 
 
 def check_block(block: object) -> int:
@@ -202,7 +206,7 @@ _CACHE_SIZE = 4
 
 
 def _cached_graph(grid: np.ndarray, block: int, moves: Moves, hops: int) -> CoarseGraph:
-    digest = hashlib.blake2b(np.ascontiguousarray(grid).view(np.uint8).tobytes(), digest_size=16).digest()
+    digest = hashlib.blake2b(np.packbits(grid).tobytes(), digest_size=16).digest()  # 8x fewer bytes to hash
     key = (grid.shape, digest, block, moves.code, hops)
     with _CACHE_LOCK:
         g = _CACHE.get(key)
@@ -232,6 +236,7 @@ def coarse_heuristic(grid: np.ndarray | CoarseGraph, goal: Sequence[int],
         hops: fine moves per link (1 or 2).
 
     Example:
+        >>> from upathfinder.core.grid import octile
         >>> g = np.zeros((6, 6), dtype=bool)
         >>> bool((coarse_heuristic(g, (5, 5)) == octile(g.shape, (5, 5))).all())   # open map: the octile h
         True
@@ -273,3 +278,103 @@ def coarse_batch(grids: np.ndarray, goals: np.ndarray, diagonal: Moves | Diagona
             graph = _cached_graph(g3[j if g3.shape[0] > 1 else 0], block, moves, hops)
         _fill(graph, _goal(graph, goals[j]), out[j])
     return out.reshape(n, H, W)
+
+
+class _GoalStates(threading.local):
+    """The last goal's lazy block search per thread: many starts to one goal (plan_many, ``--starts``, the
+    viewer) extend one search instead of starting over (aimed at the first start; exact for every block it
+    closes, so any later start gets the same h values)."""
+
+    key: tuple | None = None
+    state: tuple | None = None
+
+
+_goal_states = _GoalStates()
+
+
+def _goal_state(graph: CoarseGraph, goal: tuple[int, int], start: tuple[int, int]) -> tuple:
+    key = (id(graph), goal)
+    if _goal_states.key != key:
+        hb, wb = graph.blocks
+        f = graph.block
+        _goal_states.state = KS.coarse_state(graph.links.ravel(), hb, wb, f, (goal[0] // f) * wb + goal[1] // f,
+                                             (start[0] // f) * wb + start[1] // f)
+        _goal_states.key = key
+        _goal_states.graph = graph  # keeps the id in the key from being reused while the state lives
+    return _goal_states.state
+
+
+def coarse_search(grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
+                  diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, *, block: int = DEFAULT_BLOCK,
+                  hops: int = DEFAULT_HOPS, record_order: bool = False) -> SearchResult:
+    """A* with the coarse heuristic, computed lazily: a cell's h when the search first generates it, the goal's
+    block distances by a reverse resumable A* on the block graph, run only as far as those cells need. The same h values as :func:`coarse_heuristic` (so the same
+    path, cost and expansions as ``astar(heuristic=coarse_heuristic(...))``) at a fraction of the cost on a large
+    map: a short query settles the blocks near the goal only.
+
+    Example:
+        >>> from upathfinder.core.astar import astar
+        >>> g = np.zeros((16, 16), dtype=bool); g[:15, 8] = True
+        >>> r = coarse_search(g, (0, 0), (0, 15))
+        >>> e = astar(g, (0, 0), (0, 15), heuristic=coarse_heuristic(g, (0, 15)))
+        >>> (r.cost, r.expansions, r.path) == (e.cost, e.expansions, e.path)
+        True
+    """
+    grid = check_grid(grid)
+    graph = _cached_graph(grid, check_block(block), check_coarse(diagonal), hops)
+    s = check_cell(grid, start, "start")
+    t = check_cell(grid, goal, "goal")
+    return search_with_state(grid, s, t, graph, _goal_state(graph, t, s), record_order)
+
+
+def search_with_state(grid: np.ndarray, s: tuple[int, int], t: tuple[int, int], graph: CoarseGraph, state: tuple,
+                      record_order: bool = False) -> SearchResult:
+    """One A* search on the lazy coarse heuristic ``state`` of goal ``t`` (checked inputs)."""
+    from upathfinder.core.astar import _key_bits, _workspace  # noqa: PLC0415 (the buffers of astar's thread)
+
+    H, W = grid.shape
+    ws, stamp = _workspace(H * W)
+    si, ti = s[0] * W + s[1], t[0] * W + t[1]
+    order = np.empty(H * W, dtype=np.int64) if record_order else np.empty(0, dtype=np.int64)
+    found, cost, exp, gen = KS.astar_kernel(graph.blocked, H, W, si, ti, 1, _NO_H, 1.0, graph.moves.code, False,
+                                            _key_bits(grid), *ws, stamp, order, bool(record_order), None, 1.0,
+                                            state)
+    closed_map = (ws[2] == stamp).reshape(H, W)
+    path = []
+    if found:
+        rows, cols = np.divmod(KS.trace_path(ws[3], si, ti), W)
+        path = list(zip(rows.tolist(), cols.tolist()))
+    cells = np.stack(np.divmod(order[:exp], W), axis=1) if record_order else None
+    return SearchResult(bool(found), float(cost), path, int(exp), int(gen), closed_map, cells)
+
+
+def coarse_search_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray,
+                        diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, *, block: int = DEFAULT_BLOCK,
+                        hops: int = DEFAULT_HOPS) -> BatchResult:
+    """:func:`coarse_search` for N tasks (grids (N, H, W) or (H, W) shared; starts, goals (N, 2)): the per-task
+    arrays of :class:`~upathfinder.core.astar.BatchResult`, task by task equal to ``coarse_search``.
+
+    Example:
+        >>> g = np.zeros((2, 8, 8), dtype=bool)
+        >>> coarse_search_batch(g, np.array([[0, 0], [7, 0]]), np.array([[7, 7], [0, 7]])).expansions.tolist()
+        [7, 7]
+    """
+    from upathfinder.core.astar import _key_bits, _workspace, batch_buffers, check_batch
+
+    g3, starts, goals, _ = check_batch(grids, starts, goals, None)
+    moves = check_coarse(diagonal)
+    block = check_block(block)
+    n, H, W = starts.shape[0], g3.shape[1], g3.shape[2]
+    _, (cost, exp, gen, found) = batch_buffers(g3, n)
+    no_order = np.empty(0, dtype=np.int64)
+    graph = None
+    for j in range(n):
+        if graph is None or g3.shape[0] > 1:
+            graph = _cached_graph(g3[j if g3.shape[0] > 1 else 0], block, moves, hops)
+        t = (int(goals[j, 0]), int(goals[j, 1]))
+        ws, stamp = _workspace(H * W)
+        found[j], cost[j], exp[j], gen[j] = KS.astar_kernel(
+            graph.blocked, H, W, int(starts[j, 0]) * W + int(starts[j, 1]), t[0] * W + t[1], 1, _NO_H, 1.0,
+            moves.code, False, _key_bits(g3[j if g3.shape[0] > 1 else 0]), *ws, stamp, no_order, False, None, 1.0,
+            _goal_state(graph, t, (int(starts[j, 0]), int(starts[j, 1]))))
+    return BatchResult(cost, exp, gen, found)

@@ -83,10 +83,12 @@ def planner_label(name: str) -> str:
         return "JPS"
     if spec.kind == "flowfield":
         return "Flow field"
+    if spec.kind == "coarse":
+        return "Coarse planner"
     if spec.kind == "upath":
         arg = spec.weights
         if not arg or arg == "upath":
-            return "UPath"
+            return "UPath (net up to 64x64 x coarse)"
         stem = Path(arg).name.removesuffix(".safetensors")
         if not stem.startswith("upath-"):
             return f"UPath ({stem})"

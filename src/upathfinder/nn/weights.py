@@ -17,8 +17,9 @@ rest is provenance passed as ``meta`` to :func:`save_model`. :func:`load_model` 
 with strict key and shape checking; any problem is a one-line :class:`upathfinder.errors.WeightsError` naming the file.
 
 Bundled names: ``"transpath"`` (the authors' released cf model, converted; MIT, see ``LICENSE-transpath``) and
-``"upath"`` (the default shipped model, ``upath-beta-figures-64-noskip-nomask-linked2``: TransPath's net without
-skips, trained the UPath way, its cf multiplied by the linked-rule coarse planner's, :mod:`upathfinder.nn.coarse`).
+``"upath"`` (the network of the default ``upath`` planner, ``upath-beta-figures-64-noskip-nomask``: TransPath's net
+without skips, trained the UPath way; the planner multiplies its cf by the coarse planner's,
+:mod:`upathfinder.heuristics`).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ __all__ = ["WEIGHTS_DIR", "ALIASES", "save_model", "load_model", "read_meta", "r
            "shipped_names"]
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
-ALIASES = {"transpath": "transpath-cf", "upath": "upath-beta-figures-64-noskip-nomask-linked2"}
+ALIASES = {"transpath": "transpath-cf", "upath": "upath-beta-figures-64-noskip-nomask"}
 # The format id names the UPath weights layout (the method), not the package: every sidecar written so far
 # carries it, so it did not change with the rename to upathfinder.
 FORMAT = "upath-weights"

@@ -1,0 +1,128 @@
+"""The coarse planner's cost and what it saves, at 64, 128, 512 and 1024 cells a side.
+
+Usage: .venv/bin/python benchmarks/bench_coarse.py [--street-maps 3] [--per-map 40] [--no-write]
+
+Per size, for each task (one goal each): A*'s single query (``astar``, octile), the backward Dijkstra of the goal
+(``dijkstra``: the exact flow field's cost), the coarse heuristic of the goal on a map seen for the first time
+(``coarse_graph`` + Dijkstra on blocks + the per-cell fill) and on a map whose block graph is already built (the
+same map's next goal), and the A* search guided by it. All kernels run once before any clock starts; times are
+medians per task, in ms. Task sets: the bundled AR0011SR scenario (512x512, every 8th of its 1,280 rows), UPF-64
+and UPF-128 tasks (the first 20 per topology), and random reachable pairs on ``../shared/data``'s street maps at
+1024x1024 (skipped when the folder is missing).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import load_average, publish, stamp  # noqa: E402
+
+import upathfinder  # noqa: E402
+from upathfinder.core.coarse import coarse_graph, coarse_heuristic  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "data"
+
+
+def bundled() -> tuple[str, str, list]:
+    grid = upathfinder.read_map(upathfinder.example_map())
+    rows = upathfinder.read_scen(upathfinder.example_scen())[::8]
+    return "512 (AR0011SR scenario, 160 rows)", "nocut", [(grid, r.start, r.goal) for r in rows]
+
+
+def upf(size: int) -> tuple[str, str, list]:
+    from upathfinder.suites import build_named_suite
+
+    s = build_named_suite(f"upf{size}", per_topology=20, workers=1, show_progress=False)
+    return (f"{size} (UPF-{size}, 20 per topology)", "squeeze",
+            [(s.maps[j], tuple(s.starts[j]), tuple(s.goals[j])) for j in range(len(s))])
+
+
+def street(count: int, per_map: int) -> tuple[str, str, list] | None:
+    f = SHARED / "movingai_street" / "street.npz"
+    if not f.exists() or count == 0:
+        return None
+    d = np.load(f)
+    rng = np.random.default_rng(0)
+    out = []
+    for grid in d["maps_1024"][:count]:
+        grid = np.ascontiguousarray(grid)
+        free = np.argwhere(~grid)
+        for _ in range(per_map):
+            goal = tuple(int(x) for x in free[rng.integers(len(free))])
+            reach = np.argwhere(np.isfinite(upathfinder.dijkstra(grid, goal, "nocut")))
+            out.append((grid, tuple(int(x) for x in reach[rng.integers(len(reach))]), goal))
+    return f"1024 (street, {count} maps x {per_map} random pairs)", "nocut", out
+
+
+def clock(fn) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def measure(rule: str, tasks: list) -> dict:
+    g0, s0, t0 = tasks[0]
+    upathfinder.astar(g0, s0, t0, diagonal=rule)  # load every kernel before the clocks
+    upathfinder.dijkstra(g0, t0, rule)
+    coarse_heuristic(g0, t0, rule)
+    t = {k: [] for k in ("astar", "dijkstra", "coarse_new", "coarse_known", "guided")}
+    exp_a = exp_c = optimal = 0
+    for grid, s, goal in tasks:
+        dt, a = clock(lambda: upathfinder.astar(grid, s, goal, diagonal=rule))
+        t["astar"].append(dt)
+        t["dijkstra"].append(clock(lambda: upathfinder.dijkstra(grid, goal, rule))[0])
+        dt, _ = clock(lambda: coarse_heuristic(coarse_graph(grid, 2, rule), goal))  # graph built in the clock
+        t["coarse_new"].append(dt)
+        dt, h = clock(lambda: coarse_heuristic(grid, goal, rule))  # the graph of this map is cached by now
+        t["coarse_known"].append(dt)
+        dt, c = clock(lambda: upathfinder.astar(grid, s, goal, heuristic=h, diagonal=rule))
+        t["guided"].append(dt)
+        exp_a += a.expansions
+        exp_c += c.expansions
+        optimal += abs(c.cost - a.cost) <= 1e-9 * max(1.0, a.cost)
+    out = {k: 1e3 * statistics.median(v) for k, v in t.items()}
+    out.update({f"{k}_mean": 1e3 * statistics.fmean(v) for k, v in t.items()})
+    out.update({"n": len(tasks), "exp_ratio": exp_c / max(1, exp_a), "optimal": optimal / len(tasks)})
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--street-maps", type=int, default=3)
+    ap.add_argument("--per-map", type=int, default=40)
+    ap.add_argument("--no-write", action="store_true")
+    a = ap.parse_args()
+    sets = [upf(64), upf(128), bundled(), street(a.street_maps, a.per_map)]
+    lines = ["# The coarse planner: cost per goal and what it saves (`benchmarks/bench_coarse.py`)", "",
+             f"{stamp()} One process, one thread; load average {load_average()} at the start. Mean ms per task "
+             "(median in brackets); expansions are the sum over the set against A*'s; *optimal* the share of "
+             "tasks where the coarse-guided A* found A*'s cost.", "",
+             "| size (tasks) | A* query | backward Dijkstra | coarse h, new map | coarse h, graph built | "
+             "guided search | coarse h + search vs A* | expansions | optimal |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for entry in sets:
+        if entry is None:
+            continue
+        name, rule, tasks = entry
+        m = measure(rule, tasks)
+        ratio = (m["coarse_known_mean"] + m["guided_mean"]) / m["astar_mean"]
+        lines.append(f"| {name} | {m['astar_mean']:.2f} ({m['astar']:.2f}) | {m['dijkstra_mean']:.2f} "
+                     f"({m['dijkstra']:.2f}) | {m['coarse_new_mean']:.2f} ({m['coarse_new']:.2f}) | "
+                     f"{m['coarse_known_mean']:.2f} ({m['coarse_known']:.2f}) | {m['guided_mean']:.2f} "
+                     f"({m['guided']:.2f}) | {ratio:.2f}x | {100 * m['exp_ratio']:.1f}% | {100 * m['optimal']:.1f}% |")
+        print(lines[-1], file=sys.stderr, flush=True)
+    lines += ["", f"Load average at the end: {load_average()}."]
+    publish("bench_coarse", lines, write=not a.no_write)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
