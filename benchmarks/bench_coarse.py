@@ -3,9 +3,11 @@
 Usage: .venv/bin/python benchmarks/bench_coarse.py [--street-maps 3] [--per-map 40] [--no-write]
 
 Per size, for each task (one goal each): A*'s single query (``astar``, octile), the backward Dijkstra of the goal
-(``dijkstra``: the exact flow field's cost), the coarse heuristic of the goal on a map seen for the first time
-(``coarse_graph`` + Dijkstra on blocks + the per-cell fill) and on a map whose block graph is already built (the
-same map's next goal), and the A* search guided by it. All kernels run once before any clock starts; times are
+(``dijkstra``: the exact flow field's cost), the coarse heuristic of every cell on a map seen for the first time
+(``coarse_graph`` + Dijkstra on blocks + the per-cell fill: what a product with a network needs) and on a map whose
+block graph is already built (the same map's next goal), the A* search on that array, and the ``coarse`` planner's
+query (``coarse_search``: h computed inside the search, as far as it reaches; the map's graph cached, as in a
+loop of ``plan`` calls on one map). All kernels run once before any clock starts; times are
 medians per task, in ms. Task sets: the bundled AR0011SR scenario (512x512, every 8th of its 1,280 rows), UPF-64
 and UPF-128 tasks (the first 20 per topology), and random reachable pairs on ``../shared/data``'s street maps at
 1024x1024 (skipped when the folder is missing).
@@ -62,29 +64,34 @@ def street(count: int, per_map: int) -> tuple[str, str, list] | None:
     return f"1024 (street, {count} maps x {per_map} random pairs)", "nocut", out
 
 
-def clock(fn) -> tuple[float, object]:
-    t0 = time.perf_counter()
-    out = fn()
-    return time.perf_counter() - t0, out
-
-
 def measure(rule: str, tasks: list) -> dict:
+    from upathfinder.core.coarse import coarse_search
+
     g0, s0, t0 = tasks[0]
     upathfinder.astar(g0, s0, t0, diagonal=rule)  # load every kernel before the clocks
     upathfinder.dijkstra(g0, t0, rule)
     coarse_heuristic(g0, t0, rule)
-    t = {k: [] for k in ("astar", "dijkstra", "coarse_new", "coarse_known", "guided")}
+    coarse_search(g0, s0, t0, rule)
+    t = {k: [] for k in ("astar", "dijkstra", "coarse_new", "coarse_known", "guided", "planner")}
     exp_a = exp_c = optimal = 0
+    clock = time.perf_counter
     for grid, s, goal in tasks:
-        dt, a = clock(lambda: upathfinder.astar(grid, s, goal, diagonal=rule))
-        t["astar"].append(dt)
-        t["dijkstra"].append(clock(lambda: upathfinder.dijkstra(grid, goal, rule))[0])
-        dt, _ = clock(lambda: coarse_heuristic(coarse_graph(grid, 2, rule), goal))  # graph built in the clock
-        t["coarse_new"].append(dt)
-        dt, h = clock(lambda: coarse_heuristic(grid, goal, rule))  # the graph of this map is cached by now
-        t["coarse_known"].append(dt)
-        dt, c = clock(lambda: upathfinder.astar(grid, s, goal, heuristic=h, diagonal=rule))
-        t["guided"].append(dt)
+        c0 = clock()
+        a = upathfinder.astar(grid, s, goal, diagonal=rule)
+        c1 = clock()
+        upathfinder.dijkstra(grid, goal, rule)
+        c2 = clock()
+        coarse_heuristic(coarse_graph(grid, 2, rule), goal)  # the map's block graph built inside the clock
+        c3 = clock()
+        h = coarse_heuristic(grid, goal, rule)  # this map's graph is cached by now
+        c4 = clock()
+        c = upathfinder.astar(grid, s, goal, heuristic=h, diagonal=rule)
+        c5 = clock()
+        lazy = coarse_search(grid, s, goal, rule)  # the coarse planner: h computed inside the search
+        c6 = clock()
+        for k, dt in zip(t, (c1 - c0, c2 - c1, c3 - c2, c4 - c3, c5 - c4, c6 - c5), strict=True):
+            t[k].append(dt)
+        assert (lazy.cost, lazy.expansions) == (c.cost, c.expansions)
         exp_a += a.expansions
         exp_c += c.expansions
         optimal += abs(c.cost - a.cost) <= 1e-9 * max(1.0, a.cost)
@@ -105,19 +112,18 @@ def main() -> int:
              f"{stamp()} One process, one thread; load average {load_average()} at the start. Mean ms per task "
              "(median in brackets); expansions are the sum over the set against A*'s; *optimal* the share of "
              "tasks where the coarse-guided A* found A*'s cost.", "",
-             "| size (tasks) | A* query | backward Dijkstra | coarse h, new map | coarse h, graph built | "
-             "guided search | coarse h + search vs A* | expansions | optimal |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| size (tasks) | A* query | backward Dijkstra | coarse h (all cells), new map | coarse h (all cells), "
+             "graph built | A* on that h | `coarse` planner (lazy h + search) | `coarse` / A* | expansions | optimal |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for entry in sets:
         if entry is None:
             continue
         name, rule, tasks = entry
         m = measure(rule, tasks)
-        ratio = (m["coarse_known_mean"] + m["guided_mean"]) / m["astar_mean"]
-        lines.append(f"| {name} | {m['astar_mean']:.2f} ({m['astar']:.2f}) | {m['dijkstra_mean']:.2f} "
-                     f"({m['dijkstra']:.2f}) | {m['coarse_new_mean']:.2f} ({m['coarse_new']:.2f}) | "
-                     f"{m['coarse_known_mean']:.2f} ({m['coarse_known']:.2f}) | {m['guided_mean']:.2f} "
-                     f"({m['guided']:.2f}) | {ratio:.2f}x | {100 * m['exp_ratio']:.1f}% | {100 * m['optimal']:.1f}% |")
+        ratio = m["planner_mean"] / m["astar_mean"]
+        cells = " | ".join(f"{m[k + '_mean']:.2f} ({m[k]:.2f})" for k in
+                           ("astar", "dijkstra", "coarse_new", "coarse_known", "guided", "planner"))
+        lines.append(f"| {name} | {cells} | {ratio:.2f}x | {100 * m['exp_ratio']:.1f}% | {100 * m['optimal']:.1f}% |")
         print(lines[-1], file=sys.stderr, flush=True)
     lines += ["", f"Load average at the end: {load_average()}."]
     publish("bench_coarse", lines, write=not a.no_write)

@@ -308,9 +308,9 @@ def coarse_search(grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
                   diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE, *, block: int = DEFAULT_BLOCK,
                   hops: int = DEFAULT_HOPS, record_order: bool = False) -> SearchResult:
     """A* with the coarse heuristic, computed lazily: a cell's h when the search first generates it, the goal's
-    block distances by a reverse resumable A* on the block graph, run only as far as those cells need. The same h values as :func:`coarse_heuristic` (so the same
-    path, cost and expansions as ``astar(heuristic=coarse_heuristic(...))``) at a fraction of the cost on a large
-    map: a short query settles the blocks near the goal only.
+    block distances by a reverse resumable A* on the block graph, run only as far as those cells need. The same h
+    values as :func:`coarse_heuristic` (so the same path, cost and expansions as
+    ``astar(heuristic=coarse_heuristic(...))``) at a fraction of the cost on a large map.
 
     Example:
         >>> from upathfinder.core.astar import astar
