@@ -72,8 +72,11 @@ def measure(rule: str, tasks: list) -> dict:
     upathfinder.dijkstra(g0, t0, rule)
     coarse_heuristic(g0, t0, rule)
     coarse_search(g0, s0, t0, rule)
-    t = {k: [] for k in ("astar", "dijkstra", "coarse_new", "coarse_known", "guided", "planner")}
-    exp_a = exp_c = optimal = 0
+    up = upathfinder.get_planner("upath")
+    up.warm_up(rule)
+    t = {k: [] for k in ("astar", "dijkstra", "coarse_new", "coarse_known", "guided", "planner", "upath")}
+    exp_a = exp_c = exp_u = optimal = optimal_u = 0
+    cost_c, cost_u = [], []
     clock = time.perf_counter
     for grid, s, goal in tasks:
         c0 = clock()
@@ -89,15 +92,24 @@ def measure(rule: str, tasks: list) -> dict:
         c5 = clock()
         lazy = coarse_search(grid, s, goal, rule)  # the coarse planner: h computed inside the search
         c6 = clock()
-        for k, dt in zip(t, (c1 - c0, c2 - c1, c3 - c2, c4 - c3, c5 - c4, c6 - c5), strict=True):
+        u, predict_s, search_s = up.plan_timed(grid, s, goal, rule)
+        for k, dt in zip(t, (c1 - c0, c2 - c1, c3 - c2, c4 - c3, c5 - c4, c6 - c5, predict_s + search_s),
+                         strict=True):
             t[k].append(dt)
         assert (lazy.cost, lazy.expansions) == (c.cost, c.expansions)
         exp_a += a.expansions
         exp_c += c.expansions
+        exp_u += u.expansions
         optimal += abs(c.cost - a.cost) <= 1e-9 * max(1.0, a.cost)
+        optimal_u += abs(u.cost - a.cost) <= 1e-9 * max(1.0, a.cost)
+        cost_c.append(c.cost / max(a.cost, 1e-12))
+        cost_u.append(u.cost / max(a.cost, 1e-12))
     out = {k: 1e3 * statistics.median(v) for k, v in t.items()}
     out.update({f"{k}_mean": 1e3 * statistics.fmean(v) for k, v in t.items()})
-    out.update({"n": len(tasks), "exp_ratio": exp_c / max(1, exp_a), "optimal": optimal / len(tasks)})
+    out.update({"n": len(tasks), "exp_ratio": exp_c / max(1, exp_a), "optimal": optimal / len(tasks),
+                "exp_ratio_u": exp_u / max(1, exp_a), "optimal_u": optimal_u / len(tasks),
+                "cost_c": statistics.fmean(cost_c), "cost_u": statistics.fmean(cost_u),
+                "exp_a": exp_a / len(tasks)})
     return out
 
 
@@ -115,6 +127,10 @@ def main() -> int:
              "| size (tasks) | A* query | backward Dijkstra | coarse h (all cells), new map | coarse h (all cells), "
              "graph built | A* on that h | `coarse` planner (lazy h + search) | `coarse` / A* | expansions | optimal |",
              "|---|---|---|---|---|---|---|---|---|---|"]
+    quality = ["", "Against A* on the same tasks (sums of expansions; mean cost ratio; `upath` = the default planner, "
+               "its time the prediction + the search, `plan_timed`):", "",
+               "| size | A* expansions / task | `coarse`: optimal, cost, expansions | `upath`: optimal, cost, "
+               "expansions, ms per query |", "|---|---|---|---|"]
     for entry in sets:
         if entry is None:
             continue
@@ -124,8 +140,11 @@ def main() -> int:
         cells = " | ".join(f"{m[k + '_mean']:.2f} ({m[k]:.2f})" for k in
                            ("astar", "dijkstra", "coarse_new", "coarse_known", "guided", "planner"))
         lines.append(f"| {name} | {cells} | {ratio:.2f}x | {100 * m['exp_ratio']:.1f}% | {100 * m['optimal']:.1f}% |")
-        print(lines[-1], file=sys.stderr, flush=True)
-    lines += ["", f"Load average at the end: {load_average()}."]
+        quality.append(f"| {name} | {m['exp_a']:.0f} | {100 * m['optimal']:.1f}%, {100 * m['cost_c']:.3f}%, "
+                       f"{100 * m['exp_ratio']:.1f}% | {100 * m['optimal_u']:.1f}%, {100 * m['cost_u']:.3f}%, "
+                       f"{100 * m['exp_ratio_u']:.1f}%, {m['upath_mean']:.2f} ({m['upath']:.2f}) |")
+        print(lines[-1], quality[-1], sep="\n", file=sys.stderr, flush=True)
+    lines += quality + ["", f"Load average at the end: {load_average()}."]
     publish("bench_coarse", lines, write=not a.no_write)
     return 0
 

@@ -11,7 +11,7 @@ import pytest
 from upathfinder.core.astar import BatchResult, astar_batch
 from upathfinder.eval.evaluate import Evaluator, evaluate
 from upathfinder.examples import wall_suite
-from upathfinder.planners import LearnedPlanner, Planner, SearchSpec, get_planner
+from upathfinder.planners import Planner, SearchSpec, get_planner
 
 
 @dataclass
@@ -80,22 +80,26 @@ def test_search_specs():
 
 def test_planners_sharing_a_model_share_one_prediction(monkeypatch):
     """``upath``, ``bounded:B`` and ``focal:B`` of one model: one network call per block (plus the warm-up)."""
+    from upathfinder.heuristics import DEFAULT_UPATH_NET, Network
+
     calls = []
 
-    def fake_predict(self, grids, goals, batch_size=32):
+    def fake_cf(self, grids, goals, batch_size=32):
         calls.append(self.weights)
-        return np.ones(grids.shape, np.float32)  # cf = 1: h = h_oct
+        return np.ones(grids.shape, np.float32)  # cf = 1: the network's factor is neutral
 
-    monkeypatch.setattr(LearnedPlanner, "predict", fake_predict)
+    monkeypatch.setattr(Network, "cf", fake_cf)
     s = wall_suite()
-    ps = [get_planner(n) for n in ["upath", "bounded:1.5", "focal:2", "upath:transpath", "astar"]]
+    ps = [get_planner(n) for n in ["upath", "bounded:1.5", "focal:2", "upath:transpath", "astar", "coarse"]]
     with Evaluator(s, workers=1, show_progress=False) as ev:
         runs = ev.run_many(ps)
     assert list(runs) == [p.name for p in ps]
-    assert sorted(calls) == ["transpath", "transpath", "upath", "upath"]  # per model: warm-up + one block
+    # per model: warm-up + one block (the default's network, shared by the bounded and focal guides)
+    assert sorted(calls) == sorted(["transpath", "transpath", DEFAULT_UPATH_NET, DEFAULT_UPATH_NET])
     base = runs["astar"]
-    for name in ["upath", "bounded:1.5", "focal:2", "upath:transpath"]:  # cf = 1 is octile A*: same paths
-        assert np.allclose(runs[name].cost, base.cost) and runs[name].found.all()
+    assert np.allclose(runs["upath:transpath"].cost, base.cost)  # cf = 1 alone is octile A*: the same paths
+    for name in ["upath", "bounded:1.5", "focal:2"]:  # cf = 1 times the coarse planner is the coarse planner
+        assert np.allclose(runs[name].cost, runs["coarse"].cost) and runs[name].found.all(), name
     assert runs["upath"].predict_s == runs["bounded:1.5"].predict_s == runs["focal:2"].predict_s
 
 

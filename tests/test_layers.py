@@ -26,6 +26,7 @@ LAYERS = (
     ("tasks", "mapsource"),
     ("scoring", "suites", "dataset", "examples", "viz"),
     ("nn",),
+    ("heuristics",),
     ("planners",),
     ("eval",),
     ("view",),
@@ -143,6 +144,6 @@ def test_the_checks_can_fail():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     g = _imports()
     assert "upathfinder.core.astar" in g["upathfinder.planners"]  # imports are seen at all
-    assert any(t.startswith("upathfinder.nn.") for t in g["upathfinder.planners"])  # function-level ones too
+    assert any(t.startswith("upathfinder.nn.") for t in g["upathfinder.heuristics"])  # function-level ones too
     with pytest.raises(KeyError):
         _ = LAYER["no-such-unit"]

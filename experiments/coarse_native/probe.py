@@ -111,6 +111,15 @@ def window_cf(weights, g, t, side):
 
 
 def parse_variant(v):
+    if v.startswith("plan="):  # a planner by name (its heuristics(), as the evaluation computes them)
+        from upathfinder import get_planner
+        from upathfinder.core.grid import Moves
+
+        p = get_planner(v[5:])
+
+        def fp(g, t, d):
+            return p.heuristics(g[None], np.array([t]), Moves(["squeeze", "cut", "nocut"][d]))[0]
+        return fp
     if v.startswith("win"):  # winSIDE=WEIGHTS: the net on a window around the goal times the compiled coarse
         side, weights = v[3:].split("=")
         inner = parse_variant("ck")
@@ -157,6 +166,12 @@ def load(name):
         return tasksets.upf_probe(64, 50), "squeeze"
     if name == "upf128":
         return tasksets.upf_probe(128, 20), "squeeze"
+    if name == "upf64first":
+        return tasksets.upf_first(64, 200), "squeeze"
+    if name == "upf128first":
+        return tasksets.upf_first(128, 50), "squeeze"
+    if name.startswith("planner:"):  # not a set
+        raise SystemExit(name)
     if name == "bg512":
         return tasksets.bg512(), "nocut"
     if name == "bg512b":

@@ -16,6 +16,11 @@ from upathfinder.tasks import make_task
 SHARED = "../shared/data"
 
 
+def upf_first(size: int, per: int) -> list[tuple[str, np.ndarray, tuple, tuple]]:
+    """The report's and the milestone's slice: the first ``per`` tasks of each topology."""
+    return upf_probe(size, per, last=per)
+
+
 def upf_probe(size: int, per: int = 100, last: int = 2000) -> list[tuple[str, np.ndarray, tuple, tuple]]:
     from upathfinder.maps.registry import UPF
 

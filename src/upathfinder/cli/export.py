@@ -19,7 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description=__doc__.split("\n\nExample")[0].replace("``", ""))
     p.add_argument("--onnx", required=True, metavar="OUT.onnx", help="output file (a .json sidecar goes beside it)")
     p.add_argument("--weights", default="upath",
-                   help="weights name or path (default upath, the shipped default model; or transpath, a stem)")
+                   help="weights name or path (default upath, the default planner's network: the sidecar says how "
+                        "the planner composes it with the coarse step; or transpath, a stem)")
     p.add_argument("--size", type=int, default=64,
                    help="map side used to trace (default 64; the graph takes any multiple of 2**stages)")
     p.add_argument("--check", action="store_true",
@@ -53,11 +54,21 @@ def run(args: argparse.Namespace) -> int:
 
     net = load_model(args.weights)
     check_export_size(args.size, net.config.stages)
-    path = export_onnx(net, args.onnx, size=args.size, weights_name=args.weights)
+    planner = None
+    if args.weights == "upath":
+        from upathfinder.heuristics import DEFAULT_UPATH, DEFAULT_UPATH_MAX_SIDE
+
+        planner = {"name": "upath", "heuristic": DEFAULT_UPATH,
+                   "rule": f"h = h_coarse / clip(cf, 1e-9, 1) on maps up to {DEFAULT_UPATH_MAX_SIDE}x"
+                           f"{DEFAULT_UPATH_MAX_SIDE}, h = h_coarse above (the network is not run there)",
+                   "coarse": "docs/onnx.md, 'The coarse step' (upathfinder.core.coarse)"}
+    path = export_onnx(net, args.onnx, size=args.size, weights_name=args.weights, planner=planner)
     side = read_sidecar(path)
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB) and {path.with_suffix('.json')}: "
           f"weights {side['weights_name'] or side['weights']}, opset {side['opset']}, "
           f"input map {side['input']['shape']}, output cf {side['output']['shape']}")
+    if planner is not None:
+        print(f"the default upath planner composes it: {planner['rule']}; the coarse step: {planner['coarse']}")
     if args.check:
         from upathfinder.nn.export import check_onnx
 

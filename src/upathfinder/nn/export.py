@@ -196,7 +196,8 @@ def onnx_bytes(model, size: int = 64) -> bytes:
     return proto.SerializeToString()
 
 
-def export_onnx(model, out: str | os.PathLike, size: int = 64, weights_name: str | None = None) -> Path:
+def export_onnx(model, out: str | os.PathLike, size: int = 64, weights_name: str | None = None,
+                planner: dict | None = None) -> Path:
     """Write the cf network as ``out`` (ONNX) and ``out`` with ``.json`` (sidecar), both atomically.
 
     Args:
@@ -205,6 +206,8 @@ def export_onnx(model, out: str | os.PathLike, size: int = 64, weights_name: str
         out: output ``.onnx`` path (its folder must exist).
         size: trace size (see :func:`onnx_bytes`).
         weights_name: name recorded in the sidecar when ``model`` is a module.
+        planner: how a planner composes this network (sidecar key ``planner``; the default ``upath``'s: its cf
+            times the coarse planner's, docs/onnx.md "The coarse step"); None for a network used alone.
 
     Returns:
         The ``.onnx`` path.
@@ -242,6 +245,8 @@ def export_onnx(model, out: str | os.PathLike, size: int = 64, weights_name: str
                    "heuristic": "h = h_oct / max(cf, 1e-9), h_oct = octile distance to the goal"},
         "traced_size": int(size),
     }
+    if planner is not None:
+        side["planner"] = dict(planner)
     atomic_write_bytes(out, data)
     atomic_write_text(out.with_suffix(".json"), json.dumps(side, indent=2) + "\n")
     return out
