@@ -489,31 +489,9 @@ def dijkstra_kernel(blocked, H, W, t, diag, dist, hk, hi, carr):
     enters)."""
     dist[:] = np.inf
     dist[t] = 0.0
-    hk[0] = 0.0
-    hi[0] = t
-    n = 1
+    n = heap_push(hk, hi, 0, 0.0, t)
     while n > 0:
-        d = hk[0]
-        u = hi[0]
-        n -= 1
-        if n > 0:
-            kd = hk[n]
-            ki = hi[n]
-            k = 0
-            while True:
-                c = 2 * k + 1
-                if c >= n:
-                    break
-                if c + 1 < n and hk[c + 1] < hk[c]:
-                    c += 1
-                if hk[c] < kd:
-                    hk[k] = hk[c]
-                    hi[k] = hi[c]
-                    k = c
-                else:
-                    break
-            hk[k] = kd
-            hi[k] = ki
+        d, u, n = heap_pop(hk, hi, n)
         if d > dist[u]:
             continue
         r = u // W
@@ -532,18 +510,7 @@ def dijkstra_kernel(blocked, H, W, t, diag, dist, hk, hi, carr):
             dv = d + step
             if dv < dist[v]:
                 dist[v] = dv
-                j = n
-                while j > 0:
-                    p = (j - 1) >> 1
-                    if dv < hk[p]:
-                        hk[j] = hk[p]
-                        hi[j] = hi[p]
-                        j = p
-                    else:
-                        break
-                hk[j] = dv
-                hi[j] = v
-                n += 1
+                n = heap_push(hk, hi, n, dv, v)
 
 
 @njit(cache=True)
