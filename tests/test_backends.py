@@ -98,7 +98,7 @@ def test_predict_cf_pads_any_size_with_obstacles(net):
 
 def test_learned_planner_uses_the_same_padding(net):
     grids, goals = _tasks(2, 30, 45, seed=2)
-    p = LearnedPlanner("upath", weights="net", backend="torch")
+    p = LearnedPlanner("network", weights="net", backend="torch", compose=False)
     p.network._model = net
     np.testing.assert_array_equal(p.predict(grids, goals), predict_cf(net, grids, goals, backend="torch"))
     starts = np.array([[0, 0], [29, 44]])

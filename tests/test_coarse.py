@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from reference import bfs_moves, scipy_dijkstra
-from upathfinder.errors import InputError
+from upathfinder.errors import InputError, WeightsError
 from upathfinder.nn.coarse import UNKNOWN, coarse_distance, coarse_planes
 from upathfinder.nn.model import ModelConfig, octile_plane, plane_count, with_planes
 from upathfinder.nn.nets import build_model
@@ -123,16 +123,15 @@ def test_bad_factor_is_refused(bad):
         ModelConfig(coarse_factor=2, coarse_mode="sum")
 
 
-@pytest.mark.parametrize("mode,rule", [("input", "open"), ("product", "linked")])
-def test_onnx_graph_computes_the_planes(tmp_path, mode, rule):
-    # The relaxation (and the linked rule's move costs) are traced into the graph: ONNX must match torch at the
-    # training size and at one the graph pads.
+@pytest.mark.parametrize("mode", ["input", "prior"])
+def test_onnx_graph_computes_the_planes(tmp_path, mode):
+    # The relaxation is traced into the graph: ONNX must match torch at the training size and at one the graph
+    # pads.
     pytest.importorskip("onnxruntime")
     from upathfinder.nn.export import check_onnx, export_onnx
 
     torch.manual_seed(0)
-    cfg = ModelConfig(arch="compact", skips=True, coarse_factor=2, coarse_mode=mode, coarse_rule=rule,
-                      coarse_iters=16)
+    cfg = ModelConfig(arch="compact", skips=True, coarse_factor=2, coarse_mode=mode, coarse_iters=16)
     net = build_model(cfg).eval()
     out = export_onnx(net, tmp_path / "c.onnx", weights_name="coarse-test")
     for size in (64, 40):
@@ -164,30 +163,19 @@ def test_weights_keep_the_planes_and_old_sidecars_load_without_them(tmp_path):
     q = save_model(plain, tmp_path / "old")
     js = q.with_suffix(".json")
     old = json.loads(js.read_text())
-    for k in ("coarse_factor", "coarse_mode", "coarse_iters", "coarse_rule"):
+    for k in ("coarse_factor", "coarse_mode", "coarse_iters"):
         del old["architecture"][k]
     js.write_text(json.dumps(old))
     assert load_model(q).config.coarse_factor == 0
-
-
-@pytest.mark.parametrize("arch", ["transpath", "compact"])
-def test_product_is_the_plain_nets_cf_times_the_open_rule(arch):
-    """Mode 'product' takes a trained net's tensors unchanged and multiplies its cf by the open-rule coarse cf."""
-    plain_cfg = ModelConfig(arch=arch, skips=arch == "compact")
-    torch.manual_seed(0)
-    plain = build_model(plain_cfg).eval()
-    cfg = ModelConfig(**{**plain_cfg.to_dict(), "coarse_factor": 2, "coarse_mode": "product", "coarse_iters": 64})
-    prod = build_model(cfg).eval()
-    prod.load_state_dict(plain.state_dict(), strict=True)
-    assert plane_count(cfg) == 2
-    blocked = np.zeros((64, 64), bool)
-    blocked[:56, 30:34] = True
-    x = _input(blocked, (4, 60))
-    with torch.no_grad():
-        got, base = prod(x), plain(x)
-    open_cf = coarse_planes(x, octile_plane(x[:, 1])[:, 0] * 64, 2, 64)[:, :1]
-    assert torch.allclose(got, base * open_cf, atol=1e-6)
-    assert float(open_cf[0, 0, 4, 2]) < 0.7 and float(got[0, 0, 4, 2]) < float(base[0, 0, 4, 2])
+    # A sidecar of the removed 'product' mode: with the coarse planner off it is the plain net; with it on it is
+    # refused in one line naming the file and the planner's composition that replaced it.
+    old["architecture"].update(coarse_mode="product", coarse_rule="open")
+    js.write_text(json.dumps(old))
+    assert load_model(q).config.coarse_mode == "input"
+    old["architecture"].update(coarse_factor=2)
+    js.write_text(json.dumps(old))
+    with pytest.raises(WeightsError, match=r"old\.safetensors.*Network\(WEIGHTS\) \* Coarse\(\)"):
+        load_model(q)
 
 
 def test_the_export_rounds_equal_the_eager_rounds_bit_for_bit(monkeypatch):
@@ -200,91 +188,3 @@ def test_the_export_rounds_equal_the_eager_rounds_bit_for_bit(monkeypatch):
     monkeypatch.setattr(torch.compiler, "is_exporting", lambda: True)
     assert torch.equal(coarse_distance(blocked, goal, iters=30), eager)
     assert (eager < UNKNOWN / 2).sum() > 100
-
-
-def _block_graph_distance(blocked, goal, f, hops):
-    """The linked rule rebuilt from its definition, for scipy: blocks are nodes; B and its neighbour B + D are
-    joined (cost 1 or sqrt 2) when a path of at most ``hops`` fine moves between free cells (squeeze rule)
-    leads from a cell of B to a cell of B + D."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import dijkstra
-
-    side = blocked.shape[0]
-    k = side // f
-    free = ~blocked
-    free[goal] = True
-
-    def nbrs(cell):
-        r, c = cell
-        return [(r + dr, c + dc) for dr, dc in STEPS
-                if 0 <= r + dr < side and 0 <= c + dc < side and free[r + dr, c + dc]]
-
-    edges = set()
-    for r in range(side):
-        for c in range(side):
-            if not free[r, c]:
-                continue
-            reach = set(nbrs((r, c)))
-            if hops == 2:
-                reach |= {b for a in list(reach) for b in nbrs(a)}
-            for rr, cc in reach:
-                a, b = (r // f, c // f), (rr // f, cc // f)
-                if a != b and max(abs(a[0] - b[0]), abs(a[1] - b[1])) == 1:
-                    edges.add((a, b))
-    rows = [a[0] * k + a[1] for a, _ in edges]
-    cols = [b[0] * k + b[1] for _, b in edges]
-    vals = [1.0 if a[0] == b[0] or a[1] == b[1] else 2 ** 0.5 for a, b in edges]
-    m = coo_matrix((vals, (rows, cols)), shape=(k * k, k * k)).tocsr()
-    return dijkstra(m, directed=True, indices=(goal[0] // f) * k + goal[1] // f).reshape(k, k)
-
-
-@pytest.mark.parametrize("f,hops", [(2, 1), (2, 2), (4, 2)])
-def test_linked_distance_is_scipys_dijkstra_on_the_block_graph(f, hops):
-    from upathfinder.nn.coarse import linked_moves
-
-    side, known = 16, 0
-    for blocked, goal in _tasks(6, side, 0.45, seed=20 + f + hops):
-        ref = _block_graph_distance(blocked, goal, f, hops)
-        x = _input(blocked, goal)
-        cg = torch.nn.functional.max_pool2d(x[:, 1:2], f)[:, 0]
-        d = coarse_distance(None, cg, iters=64, links=linked_moves(x[:, 0], x[:, 1], f, hops))[0].double().numpy()
-        reach = np.isfinite(ref)
-        assert np.array_equal(reach, d < UNKNOWN / 2)
-        assert np.abs(d[reach] - ref[reach]).max() < 1e-4
-        known += int(reach.sum()) - 1
-    assert known > 12  # not a test of isolated goals
-
-
-def test_two_hops_only_add_moves():
-    from upathfinder.nn.coarse import linked_moves
-
-    rng = np.random.default_rng(4)
-    obst = torch.from_numpy(rng.random((4, 24, 24)) < 0.4).float()
-    goal = torch.zeros(4, 24, 24)
-    goal[:, 5, 5] = 1
-    obst[:, 5, 5] = 0
-    one, two = linked_moves(obst, goal, 2, 1), linked_moves(obst, goal, 2, 2)
-    assert (two <= one).all() and (two < one).any()
-
-
-def test_linked_keeps_a_one_cell_wall_the_open_rule_loses():
-    """A wall one cell thick, at an odd and at an even column: pooled by 2 the open rule drops it (no block is
-    more than half obstacle), the linked rule keeps it, so the far side sees the detour through the gap."""
-    for col in (7, 8):
-        blocked = np.zeros((16, 16), bool)
-        blocked[:14, col] = True  # open at the bottom two rows
-        x = _input(blocked, (0, 15))
-        hoct = octile_plane(x[:, 1])[:, 0] * 16
-        p = coarse_planes(x, hoct, 2, iters=64, rules=("open", "linked"))[0]
-        assert float(p[0, 0, 0]) == 1.0  # open: the octile estimate stands
-        hstar = scipy_dijkstra(blocked, (0, 15), "squeeze")[0, 0]
-        linked_h = 15.0 / float(p[2, 0, 0])  # h_oct / cf
-        assert float(p[2, 0, 0]) < 0.6 and linked_h <= hstar + 1e-6
-
-
-def test_linked_rule_is_for_the_product_mode_only():
-    assert ModelConfig(coarse_factor=2, coarse_rule="linked").coarse_rule == "linked"
-    with pytest.raises(InputError, match="coarse_rule"):
-        ModelConfig(coarse_factor=2, coarse_mode="prior", coarse_rule="linked")
-    with pytest.raises(InputError, match="coarse_rule"):
-        ModelConfig(coarse_factor=2, coarse_rule="closed")

@@ -16,7 +16,7 @@ def test_default_demo_is_the_quick_comparison(tmp_path, capsys):
     assert main(["demo", "--out", str(out), "--per-topology", "1", "--batch-sizes", "1", "--workers", "1"]) == 0
     data = json.loads((out / "eval.json").read_text())
     table = {n for n in data["planners"] if not n.startswith("wastar:")}
-    assert table == {"astar", "upath"}, table  # A*, WA* and the default upath: no other model, no oracle
+    assert table == {"astar", "coarse", "upath"}, table  # A*, WA*, coarse and the default upath: no other model
     assert {f"wastar:{w}" for w in (1.5, 2, 5)} <= set(data["planners"])
     assert data["report"]["equal_bound"] is None
     assert data["planners"]["astar"]["all"]["optimal_found"] == 1.0
@@ -37,5 +37,6 @@ def test_full_demo_runs_end_to_end(tmp_path, capsys):
     planners = data["planners"]
     assert planners["astar"]["all"]["optimal_found"] == 1.0
     assert planners["oracle"]["all"]["exp_ratio_mean"] <= 1.0
-    assert any(k.startswith("upath:") for k in planners) and "transpath" in planners
+    assert {"upath", "coarse", "transpath"} <= set(planners)
+    assert any(k.startswith("network:") for k in planners)  # every shipped network alone
     assert data["report"]["equal_bound"]["rows"]

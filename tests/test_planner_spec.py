@@ -97,7 +97,7 @@ def test_weights_used():
 
 def test_labels_and_equal_bound_names_come_from_the_spec():
     assert planner_label("WASTAR:2.0") == "WA* (w=2)"
-    assert planner_label("upath:") == "UPath (net up to 64x64 x coarse)"
+    assert planner_label("upath:") == "UPath"
     assert planner_label("my planner") == "my planner"
     assert _names(1.05, None) == ("wastar:1.05", "bounded:1.05", "focal:1.05")
     assert _names(2.0, "upath-beta-64") == ("wastar:2", "bounded:2:upath-beta-64", "focal:2:upath-beta-64")

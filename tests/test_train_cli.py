@@ -30,7 +30,7 @@ SPELLINGS = [
     (["--skip-gate"], "skip_gate", True), (["--no-mask"], "no_mask", True), (["--loss", "l2-asym"], "loss", "l2-asym"),
     (["--asym-weight", "2"], "asym_weight", 2.0), (["--octile-plane"], "octile_plane", True),
     (["--coarse-factor", "2"], "coarse_factor", 2), (["--coarse-mode", "prior"], "coarse_mode", "prior"),
-    (["--coarse-iters", "32"], "coarse_iters", 32), (["--coarse-rule", "linked"], "coarse_rule", "linked"),
+    (["--coarse-iters", "32"], "coarse_iters", 32),
     (["--ema-decay", "0.9"], "ema_decay", 0.9), (["--warm-start", "transpath"], "warm_start", "transpath"),
     (["--hidden", "32"], "hidden", 32), (["--stages", "2"], "stages", 2), (["--attn-blocks", "1"], "attn_blocks", 1),
     (["--heads", "2"], "heads", 2), (["--dropout", "0"], "dropout", 0.0), (["--resume"], "resume", True),

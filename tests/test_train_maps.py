@@ -131,16 +131,3 @@ def test_warm_start_from_a_run_inherits_its_provenance_and_notes_an_added_skip(t
     assert "skip connections" not in capsys.readouterr().err
 
 
-def test_warm_start_from_a_coarse_product_net_notes_a_run_without_it(tmp_path, levels, capsys):
-    a = tmp_path / "a"
-    T.train(T.TrainConfig(out=str(a), data=str(levels), skips=False, coarse_factor=2, coarse_iters=8, **TINY))
-    assert load_model(a / "best").config.coarse_mode == "product"
-    T.train(T.TrainConfig(out=str(tmp_path / "b"), data=str(levels), skips=False,
-                          warm_start=str(a / "best.safetensors"), **TINY))
-    assert "--coarse-factor 2 --coarse-mode product --coarse-rule open keeps it" in capsys.readouterr().err
-    T.train(T.TrainConfig(out=str(tmp_path / "c"), data=str(levels), skips=False, coarse_factor=2,
-                          warm_start=str(a / "best.safetensors"), **TINY))
-    assert "coarse planner" not in capsys.readouterr().err
-    T.train(T.TrainConfig(out=str(tmp_path / "d"), data=str(levels), skips=False, coarse_factor=2,
-                          coarse_rule="linked", warm_start=str(a / "best.safetensors"), **TINY))
-    assert "rule open) and this run does not" in capsys.readouterr().err

@@ -132,21 +132,25 @@ class Network(Heuristic):
         weights: a shipped weights name or a file.
         device, fast, backend: how it runs (:func:`upathfinder.nn.infer.predict_cf`).
         max_side: on a map with a side above this the network steps aside (cf = 1: it gives the octile distance,
-            the neutral factor of a product) and costs nothing; 0 = any size.
+            the neutral factor of a product) and costs nothing; 0 = any size; None = the side the weights were
+            trained at (their sidecar's recipe ``size``; any size when it names none).
     """
 
     weights: str = "upath"
     device: str = "cpu"
     fast: bool = False
     backend: str = "auto"
-    max_side: int = 0
+    max_side: int | None = 0
     _model: object = field(default=None, init=False, repr=False)
+    _side: int | None = field(default=None, init=False, repr=False)
     learned: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         check_device(self.device)
-        if isinstance(self.max_side, bool) or not isinstance(self.max_side, int) or self.max_side < 0:
-            raise InputError(f"max_side must be an integer >= 0, got {self.max_side!r}")
+        ok = self.max_side is None or (isinstance(self.max_side, int) and not isinstance(self.max_side, bool)
+                                       and self.max_side >= 0)
+        if not ok:
+            raise InputError(f"max_side must be an integer >= 0 or None, got {self.max_side!r}")
 
     @property
     def model(self):
@@ -166,9 +170,25 @@ class Network(Heuristic):
     def weights_used(self):
         return (self.weights,)
 
+    def side(self) -> int:
+        """The largest map side the network runs on (0 = any): :attr:`max_side`, or the training size."""
+        if self.max_side is not None:
+            return self.max_side
+        if self._side is None:
+            from upathfinder.nn.weights import read_meta
+
+            meta = getattr(self._model, "meta", None) if self._model is not None else read_meta(self.weights)
+            meta = meta if isinstance(meta, dict) else {}
+            training = meta.get("training")
+            recipe = training.get("recipe") if isinstance(training, dict) else None
+            size = recipe.get("size") if isinstance(recipe, dict) else None
+            self._side = int(size) if isinstance(size, int) and not isinstance(size, bool) and size > 0 else 0
+        return self._side
+
     def applies(self, shape: tuple[int, ...]) -> bool:
-        """Whether the network runs on maps of ``shape`` (it steps aside above :attr:`max_side`)."""
-        return not self.max_side or max(shape[-2:]) <= self.max_side
+        """Whether the network runs on maps of ``shape`` (it steps aside above :meth:`side`)."""
+        side = self.side()
+        return not side or max(shape[-2:]) <= side
 
     def cf(self, grids: np.ndarray, goals: np.ndarray, batch_size: int = 32) -> np.ndarray:
         """The network's cf maps (N, H, W) of any map size (``predict_cf`` pads with obstacles and crops back)."""
@@ -199,7 +219,9 @@ class Network(Heuristic):
         return {**self.__dict__, "_model": None}  # sent to worker processes without the loaded network
 
     def __str__(self) -> str:
-        return f"network({self.weights}" + (f", up to {self.max_side}x{self.max_side}" if self.max_side else "") + ")"
+        side = ("up to its training size" if self.max_side is None else
+                f"up to {self.max_side}x{self.max_side}" if self.max_side else "")
+        return f"network({self.weights}" + (f", {side}" if side else "") + ")"
 
 
 @dataclass(eq=False)

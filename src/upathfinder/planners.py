@@ -526,23 +526,28 @@ class CoarsePlanner(Planner):
 @dataclass
 class LearnedPlanner(Planner):
     """A* with a learned heuristic: a network's h = h_oct / clip(cf, 1e-9, 1)
-    (:func:`~upathfinder.core.dijkstra.learned_heuristic`), times whatever the planner composes it with
-    (:mod:`upathfinder.heuristics`). ``weights="upath"`` is the default composition
-    (:func:`~upathfinder.heuristics.default_upath`: the default network up to 64x64, times the coarse planner);
-    any other weights name or file is that network alone."""
+    (:func:`~upathfinder.core.dijkstra.learned_heuristic`), by default times the coarse planner's
+    (:mod:`upathfinder.heuristics`: the network corrects the coarse planner, and steps aside on maps larger than
+    it was trained on). ``weights="upath"`` is the default network (64x64); ``compose=False`` searches with the
+    network alone (``network[:WEIGHTS]``, ``transpath``)."""
 
     weights: str = "upath"
     device: str = "cpu"
     fast: bool = False
     backend: str = "auto"
+    compose: bool = True
     source: Heuristic | None = None
 
     def __post_init__(self):
         self.learned = True
         check_device(self.device)  # the syntax now; availability when the weights load (nn.device.resolve_device)
         if self.source is None:
-            self.source = (default_upath(self.device, self.fast, self.backend) if self.weights == "upath" else
-                           Network(self.weights, self.device, self.fast, self.backend))
+            if self.weights == "upath" and self.compose:
+                self.source = default_upath(self.device, self.fast, self.backend)
+            else:
+                net = Network(self.weights, self.device, self.fast, self.backend,
+                              max_side=None if self.compose else 0)
+                self.source = net * Coarse() if self.compose else net
 
     @property
     def network(self) -> Network:
@@ -823,8 +828,8 @@ class PlannerSpec:
         return self.info.build(self, str(self) if name is None else name, options)
 
 
-def _learned(name: str, weights: str, o: PlannerOptions) -> LearnedPlanner:
-    return LearnedPlanner(name, weights=weights, device=o.device, fast=o.fast, backend=o.backend)
+def _learned(name: str, weights: str, o: PlannerOptions, compose: bool = True) -> LearnedPlanner:
+    return LearnedPlanner(name, weights=weights, device=o.device, fast=o.fast, backend=o.backend, compose=compose)
 
 
 def _guided(cls: type[GuidedPlanner], **extra) -> Callable[[PlannerSpec, str, PlannerOptions], Planner]:
@@ -842,8 +847,12 @@ for _kind in (
     PlannerKind("wastar", lambda spec, name, o: AStarPlanner(name, spec.number), number="weight",
                 placeholder="W", check=check_weight, default=2.0, summary="Weighted A*, f = g + W h_oct"),
     PlannerKind("upath", lambda spec, name, o: _learned(name, spec.weights or "upath", o), weights=True,
-                learned=True, summary="A* with the learned h (shipped default model, or WEIGHTS)"),
-    PlannerKind("transpath", lambda spec, name, o: _learned(name, "transpath", o), learned=True,
+                learned=True, summary="A* with the coarse planner's h corrected by a network (the default network, "
+                "or WEIGHTS), which steps aside on maps larger than it was trained on"),
+    PlannerKind("network", lambda spec, name, o: _learned(name, spec.weights or "upath", o, compose=False),
+                weights=True, learned=True,
+                summary="A* with a network's h alone, h_oct / cf (the default network, or WEIGHTS)"),
+    PlannerKind("transpath", lambda spec, name, o: _learned(name, "transpath", o, compose=False), learned=True,
                 summary="A* with TransPath's cf model"),
     PlannerKind("coarse", lambda spec, name, o: CoarsePlanner(name),
                 summary="A* with the coarse planner's h (exact distances on 2x2 blocks; torch-free, near-optimal)"),

@@ -31,7 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the report uses 1,...,500)")
     p.add_argument("--full", action="store_true",
                    help="the full comparison: every shipped UPath model, TransPath, the oracle and bounded/focal "
-                        "at equal bounds (several minutes on a CPU; default: A*, WA* and the default upath)")
+                        "at equal bounds (several minutes on a CPU; default: A*, WA*, the coarse planner and the "
+                        "default upath)")
     p.add_argument("--device", default="cpu", help="network device (default cpu)")
     p.add_argument("--workers", type=int, default=None, help="search processes (default: all cores)")
     add_backend(p)

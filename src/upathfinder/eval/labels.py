@@ -15,10 +15,8 @@ __all__ = ["planner_label", "expansion_note", "notes_for", "EXPANSION_NOTES", "c
 DEFAULT_BATCH_SIZES = (1, 5, 10, 50, 100, 500)
 #: WA* weights that are also rows of Table 1 (the frontier's are :data:`upathfinder.scoring.FRONTIER_WEIGHTS`).
 TABLE_WEIGHTS = (2.0, 5.0, 10.0)
-#: The UPath models this package ships, the default first (reported as missing when absent).
-EXPECTED_UPATH = ("upath-beta-figures-64-noskip-nomask-linked2", "upath-beta-figures-64-noskip-nomask-coarse2",
-                  "upath-beta-figures-64-noskip-nomask",
-                  "upath-beta-64-noskip-nomask-coarse2", "upath-beta-figures-64-asym", "upath-beta-figures-64",
+#: The UPath networks this package ships, the default planner's first (reported as missing when absent).
+EXPECTED_UPATH = ("upath-beta-figures-64-noskip-nomask", "upath-beta-figures-64-asym", "upath-beta-figures-64",
                   "upath-uniform-64", "upath-beta-64", "upath-beta-64-noskip",
                   "upath-beta-64-noskip-nomask")
 ABLATION = (("upath-beta-64", "skip connections, masked loss"),
@@ -26,7 +24,7 @@ ABLATION = (("upath-beta-64", "skip connections, masked loss"),
             ("upath-beta-64-noskip-nomask", "no skip connections, plain MSE (no mask)"))
 _DATA_LABELS = {"uniform": "Uniform", "beta": "Beta", "figures": "Fig", "salt": "Salt"}
 _MOD_LABELS = {"noskip": "no skips", "nomask": "no mask", "gate": "skip gate", "ft": "finetuned",
-               "asym": "asymmetric L2", "coarse2": "x coarse planner", "linked2": "x linked coarse planner"}
+               "asym": "asymmetric L2"}
 
 
 def _wname(w: float) -> str:
@@ -85,13 +83,14 @@ def planner_label(name: str) -> str:
         return "Flow field"
     if spec.kind == "coarse":
         return "Coarse planner"
-    if spec.kind == "upath":
+    if spec.kind in ("upath", "network"):
         arg = spec.weights
+        word = "UPath" if spec.kind == "upath" else "Net"
         if not arg or arg == "upath":
-            return "UPath (net up to 64x64 x coarse)"
+            return word
         stem = Path(arg).name.removesuffix(".safetensors")
         if not stem.startswith("upath-"):
-            return f"UPath ({stem})"
+            return f"{word} ({stem})"
         data, mods, size = [], [], None
         for tok in stem[len("upath-"):].split("-"):
             if tok.isdigit() and size is None:
@@ -101,7 +100,7 @@ def planner_label(name: str) -> str:
             else:
                 mods.append(_MOD_LABELS.get(tok, tok))
         inner = "+".join(data) + "".join(f", {m}" for m in mods)
-        return f"UPath ({inner})" if inner else "UPath"
+        return f"{word} ({inner})" if inner else word
     return name
 
 

@@ -87,7 +87,7 @@ def run_report(suite: str | os.PathLike = "upf64", out_dir: str | os.PathLike = 
         explicit = set(table)
     else:
         big = s.shape[0] >= 128
-        ups = [f"upath:{m}" for m in shipped if big or not m.endswith("-128")]
+        ups = [f"network:{m}" for m in shipped if big or not m.endswith("-128")]  # each shipped net alone
         table = ["astar", "upath", "coarse", *ups, *[_wname(w) for w in TABLE_WEIGHTS], "transpath", "oracle"]
         explicit = set()
     names = list(dict.fromkeys([*table, *[_wname(w) for w in FRONTIER_WEIGHTS]]))

@@ -6,8 +6,9 @@ masked_pyramid, 0.27 on recursive_division). Shortest paths on a grid pooled by 
 the cost of a few hundred array minima. Measured without any learning (A* with h = max(h_oct, factor * D - factor
 * sqrt 2), factor 2, UPF-64's last 100 tasks per topology): 95.5% optimal at 87.2% of A*'s expansions, 7.3 points
 above the WA* curve there, against +4 at 92% for the best net trained so far. ``ModelConfig.coarse_mode`` says
-how a net uses it: its cf times the open-rule coarse cf ('product', the shipped default), or the planes below as
-extra input ('input', 'prior').
+how a net uses the planes below: as extra input ('input'), or as the prior its output corrects ('prior'). The
+coarse planner that *multiplies* a net's cf is not part of any net: the planner composes it
+(:mod:`upathfinder.heuristics`, exact distances from :mod:`upathfinder.core.coarse`).
 
 The planes are computed from the input planes (obstacles, goal one-hot) in plain tensor arithmetic, so every
 backend (torch, ONNX, training, the probe) computes the same thing from the same two input planes. For each of
@@ -43,40 +44,31 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-__all__ = ["coarse_planes", "coarse_distance", "linked_moves", "COARSE_PLANES", "COARSE_MODES", "COARSE_RULES",
-           "PRODUCT_RULES", "UNKNOWN"]
+__all__ = ["coarse_planes", "coarse_distance", "COARSE_PLANES", "COARSE_MODES", "COARSE_RULES", "UNKNOWN"]
 
 COARSE_PLANES = 4
-COARSE_MODES = ("product", "input", "prior")
-COARSE_RULES = ("open", "closed", "linked")
-PRODUCT_RULES = ("open", "linked")  # the rules a 'product' net may multiply by (ModelConfig.coarse_rule)
+COARSE_MODES = ("input", "prior")
+COARSE_RULES = ("open", "closed")
 UNKNOWN = 1e6
 _SQRT2 = 2.0 ** 0.5
 # unfold's order of a 3x3 window, row by row: the centre (the cell itself) costs 0.
 _STEP_COSTS = [(_SQRT2 if dr and dc else 1.0) if (dr or dc) else 0.0 for dr in (-1, 0, 1) for dc in (-1, 0, 1)]
 
 
-def coarse_distance(blocked: torch.Tensor, goal: torch.Tensor, iters: int,
-                    links: torch.Tensor | None = None) -> torch.Tensor:
+def coarse_distance(blocked: torch.Tensor, goal: torch.Tensor, iters: int) -> torch.Tensor:
     """Shortest 8-connected distances (1 / sqrt 2, no corner rule) to the goal cell, after ``iters`` rounds.
 
     Args:
-        blocked: float (N, h, w), 1 = obstacle (ignored when ``links`` is given).
+        blocked: float (N, h, w), 1 = obstacle.
         goal: float (N, h, w) one-hot (its cell is treated as free).
-        links: optional float (N, 9, h, w), the cost of the move from each cell towards each of its 3x3
-            neighbours in unfold's order (row by row, the centre 0), :data:`UNKNOWN` where there is no move
-            (:func:`linked_moves`); ``None``: every move between free cells.
 
     Returns:
         float (N, h, w): the distance where a path of at most ``iters`` moves exists, :data:`UNKNOWN` elsewhere.
     """
     n, h, w = goal.shape
-    if links is None:
-        free = (1.0 - blocked).clamp(0, 1).maximum(goal)
-        wall = (1.0 - free) * UNKNOWN
-        step = torch.tensor(_STEP_COSTS, dtype=goal.dtype, device=goal.device).view(1, 9, 1, 1) + wall[:, None]
-    else:
-        step = links.to(goal.dtype)
+    free = (1.0 - blocked).clamp(0, 1).maximum(goal)
+    wall = (1.0 - free) * UNKNOWN
+    step = torch.tensor(_STEP_COSTS, dtype=goal.dtype, device=goal.device).view(1, 9, 1, 1) + wall[:, None]
     d = (1.0 - goal) * UNKNOWN
     cap = torch.full_like(d, UNKNOWN)
     if torch.compiler.is_exporting() or torch.onnx.is_in_onnx_export():
@@ -99,59 +91,8 @@ def coarse_distance(blocked: torch.Tensor, goal: torch.Tensor, iters: int,
     return d
 
 
-def linked_moves(obst: torch.Tensor, goal: torch.Tensor, factor: int, hops: int = 2) -> torch.Tensor:
-    """The coarse moves of the *linked* rule: block B reaches its neighbour B + D when a fine path of at most
-    ``hops`` moves (8 neighbours, free cells: the squeeze rule; 1 or 2) goes from a cell of B to a cell of B + D,
-    its middle cell anywhere.
-
-    So a wall one cell thick along a row or a column stays a wall at any ``factor`` (no fine move crosses it),
-    and a passage one cell wide stays open; a block with no free cell has no moves. Two hops let a coarse path
-    turn a corner as the fine path does (one diagonal move at the corner instead of two straight ones).
-    What it loses: a wall that runs diagonally through a block, whose two sides the block joins.
-
-    Args:
-        obst: float (N, H, W), 1 = obstacle; ``goal``: float (N, H, W) one-hot (free).
-
-    Returns:
-        float (N, 9, H / factor, W / factor): move costs in :func:`coarse_distance`'s ``links`` layout.
-    """
-    f = int(factor)
-    free = (1.0 - obst).clamp(0, 1).maximum(goal)
-    n, hh, ww = free.shape
-    h, w = hh // f, ww // f
-    pad = F.pad(free[:, None], (1, 1, 1, 1))[:, 0]
-    moves = {(dr, dc): free * pad[:, 1 + dr:1 + dr + hh, 1 + dc:1 + dc + ww]
-             for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc}
-    linked = [torch.zeros(n, h, w, dtype=free.dtype, device=free.device) for _ in range(9)]
-    for orow in range(f):
-        for ocol in range(f):
-            # reach[D]: the cell at this offset of each block is free and (D != 0) has a free neighbour in block + D
-            reach = {(0, 0): free[:, orow::f, ocol::f]}
-            for (dr, dc), m in moves.items():
-                key = ((orow + dr) // f, (ocol + dc) // f)
-                if key != (0, 0):
-                    part = m[:, orow::f, ocol::f]
-                    reach[key] = part if key not in reach else torch.maximum(reach[key], part)
-            for a, ra in reach.items():
-                if hops < 2 and a != (0, 0):
-                    continue
-                for b, rb in reach.items():
-                    step = (b[0] - a[0], b[1] - a[1])
-                    if a == b or max(abs(step[0]), abs(step[1])) > 1:
-                        continue
-                    both = ra * rb  # a path block + a -> this cell -> block + b: a move from block + a to + b
-                    if a != (0, 0):  # it starts at block + a: shift it there
-                        both = F.pad(both[:, None], (1, 1, 1, 1))[:, 0][:, 1 - a[0]:1 - a[0] + h, 1 - a[1]:1 - a[1] + w]
-                    k = 3 * (step[0] + 1) + step[1] + 1
-                    linked[k] = torch.maximum(linked[k], both)
-    out = []
-    for k, c in enumerate(_STEP_COSTS):
-        out.append(torch.zeros_like(linked[k]) if k == 4 else c + (1.0 - linked[k]) * UNKNOWN)
-    return torch.stack(out, dim=1)
-
-
 def coarse_planes(x: torch.Tensor, hoct: torch.Tensor, factor: int, iters: int,
-                  rules: tuple[str, ...] = ("open", "closed"), hops: int = 2) -> torch.Tensor:
+                  rules: tuple[str, ...] = ("open", "closed")) -> torch.Tensor:
     """The coarse planes (per rule: cf, known) of ``x`` (N, >=2, H, W): (N, 2 * len(rules), H, W); by default
     the four planes open cf, open known, closed cf, closed known.
 
@@ -167,11 +108,8 @@ def coarse_planes(x: torch.Tensor, hoct: torch.Tensor, factor: int, iters: int,
     hoct = hoct.float()
     out = []
     for rule in rules:
-        if rule == "linked":
-            d = coarse_distance(None, cgoal, iters, links=linked_moves(obst, goal, f, hops))
-        else:
-            blocked = ((share > 0.5) if rule == "open" else (share >= 0.5)).float()
-            d = coarse_distance(blocked, cgoal, iters)
+        blocked = ((share > 0.5) if rule == "open" else (share >= 0.5)).float()
+        d = coarse_distance(blocked, cgoal, iters)
         known = (d < UNKNOWN * 0.5).float()
         d = F.interpolate(d[:, None], scale_factor=f, mode="nearest")[:, 0]
         known = F.interpolate(known[:, None], scale_factor=f, mode="nearest")[:, 0]

@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from upathfinder.errors import InputError
-from upathfinder.nn.coarse import COARSE_MODES, COARSE_PLANES, PRODUCT_RULES, coarse_planes
+from upathfinder.nn.coarse import COARSE_MODES, COARSE_PLANES, coarse_planes
 
 __all__ = ["ModelConfig", "UPathNet", "ARCHS", "build_pos_grid", "from_transpath", "count_parameters", "octile_plane",
            "check_input", "with_planes", "plane_count", "cf_head", "coarse_input", "octile_cells"]
@@ -79,20 +79,15 @@ class ModelConfig:
         "help": "0 = off; else a pooling factor f (a power of two dividing 2**stages): exact shortest paths on the "
                 "grid pooled by f, computed in the net from its input (upathfinder.nn.coarse), used as coarse_mode "
                 "says"})
-    coarse_mode: str = field(default="product", metadata={
-        "help": "how the coarse shortest paths enter: 'product' = the net's cf times the coarse cf of coarse_rule (the "
-                "net's input is unchanged, so any trained net takes it without retraining); 'input' = four planes "
-                "appended to the net's input (open and closed rule: cf and where it is known); 'prior' = 'input' "
-                "and the net corrects the open-rule cf, cf = sigmoid(2 z + logit(prior)), its output layer "
-                "zero-initialised"})
+    coarse_mode: str = field(default="input", metadata={
+        "help": "how the coarse shortest paths enter: 'input' = four planes appended to the net's input (open and "
+                "closed rule: cf and where it is known); 'prior' = 'input' and the net corrects the open-rule cf, "
+                "cf = sigmoid(2 z + logit(prior)), its output layer zero-initialised. (A coarse planner that "
+                "multiplies a net's cf is the planner's composition, not the net's: upathfinder.heuristics)"})
     coarse_iters: int = field(default=128, metadata={
         "help": "relaxation rounds of the coarse shortest paths (a block whose coarse path needs more moves is "
                 "'unknown': coarse cf 1 there); a fixed count, so the exported graph takes any size; 64 at f = 2 "
                 "is exact on all but 2 of UPF-64's last 1,000 tasks"})
-    coarse_rule: str = field(default="open", metadata={
-        "help": "mode 'product': which coarse grid: 'open' (a block is blocked when more than half is obstacle; "
-                "one-cell walls vanish) or 'linked' (blocks joined where a fine path of at most two moves joins "
-                "them; one-cell walls along rows and columns stay, upathfinder.nn.coarse.linked_moves)"})
     norm_groups: int = field(default=32, metadata={
         "help": "transpath: GroupNorm groups (must divide hidden); compact uses groups of 8 channels"})
     pos_size: int = field(default=8, metadata={
@@ -134,9 +129,6 @@ class ModelConfig:
                              f"{2 ** self.stages} (coarse_iters={self.coarse_iters} >= 1)")
         if self.coarse_mode not in COARSE_MODES:
             raise InputError(f"ModelConfig: coarse_mode={self.coarse_mode!r} (use one of {', '.join(COARSE_MODES)})")
-        if self.coarse_rule not in PRODUCT_RULES or (self.coarse_rule != "open" and self.coarse_mode != "product"):
-            raise InputError(f"ModelConfig: coarse_rule={self.coarse_rule!r} (one of {', '.join(PRODUCT_RULES)}; "
-                             f"other than 'open' only with coarse_mode 'product', not {self.coarse_mode!r})")
         if self.skip_gate and not self.skips:
             raise InputError("ModelConfig: skip_gate=True needs skips=True")
         if not 0.0 <= self.dropout < 1.0:  # also NaN, which a sidecar's JSON can hold
@@ -160,11 +152,27 @@ class ModelConfig:
             >>> ModelConfig.from_dict({"skips": True}).skips
             True
         """
+        d = _legacy(dict(d))
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
             raise InputError(f"ModelConfig: unknown key(s) {unknown}")
         return cls(**d)
+
+
+def _legacy(d: dict) -> dict:
+    """Sidecars written before the composition left the network: 'product' (the net's cf times a coarse planner's,
+    computed inside the net) with the coarse planner off meant nothing and is dropped; with it on it is refused,
+    naming the way to the same function."""
+    if d.get("coarse_mode") == "product" or "coarse_rule" in d:
+        if d.get("coarse_factor"):
+            raise InputError("coarse_mode 'product' (a coarse planner's cf multiplied inside the net) is no longer "
+                             "part of a network: the planner composes it (upathfinder.heuristics: Network(WEIGHTS) * "
+                             "Coarse(); the default upath does); the tensors are the plain net's, so a sidecar "
+                             "without coarse_factor, coarse_mode and coarse_rule loads them")
+        d.pop("coarse_mode", None)
+        d.pop("coarse_rule", None)
+    return d
 
 
 def build_pos_grid(h: int, w: int) -> torch.Tensor:
@@ -248,7 +256,7 @@ def plane_count(cfg: ModelConfig) -> int:
 
 def coarse_input(cfg: ModelConfig) -> bool:
     """Whether the coarse planes are part of the net's input (modes 'input' and 'prior')."""
-    return bool(cfg.coarse_factor) and cfg.coarse_mode != "product"
+    return bool(cfg.coarse_factor)
 
 
 def with_planes(cfg: ModelConfig, x: torch.Tensor) -> torch.Tensor:
@@ -271,8 +279,8 @@ def with_planes(cfg: ModelConfig, x: torch.Tensor) -> torch.Tensor:
 
 def cf_head(cfg: ModelConfig, z: torch.Tensor, x: torch.Tensor, planes: torch.Tensor) -> torch.Tensor:
     """The output cf of a net's last pre-activation ``z`` (N, 1, H, W), its input ``x`` and its input planes
-    (:func:`with_planes`'s output): ``(tanh z + 1) / 2``; coarse mode 'product': that times the coarse cf of
-    ``cfg.coarse_rule``; 'prior': ``sigmoid(2 z + logit(prior))``, the prior being the open-rule coarse cf plane
+    (:func:`with_planes`'s output): ``(tanh z + 1) / 2``; coarse mode 'prior': ``sigmoid(2 z + logit(prior))``,
+    the prior being the open-rule coarse cf plane
     clamped to [1e-4, 1 - 1e-4].
 
     Example:
@@ -283,9 +291,6 @@ def cf_head(cfg: ModelConfig, z: torch.Tensor, x: torch.Tensor, planes: torch.Te
     """
     if not cfg.coarse_factor or cfg.coarse_mode == "input":
         return (torch.tanh(z) + 1.0) * 0.5
-    if cfg.coarse_mode == "product":
-        prior = coarse_planes(x, octile_cells(x), cfg.coarse_factor, cfg.coarse_iters, rules=(cfg.coarse_rule,))[:, :1]
-        return ((torch.tanh(z.float()) + 1.0) * 0.5 * prior).to(z.dtype)
     p = planes[:, cfg.in_channels + int(cfg.octile_plane)][:, None].float().clamp(1e-4, 1.0 - 1e-4)
     return torch.sigmoid(2.0 * z.float() + torch.log(p) - torch.log1p(-p)).to(z.dtype)
 

@@ -113,14 +113,6 @@ def _build_model(cfg: TrainConfig, main: bool = True) -> CfNet:
             # another function from the first step (ungated): a fine-tune of a no-skip model wants --no-skips.
             log(f"note: warm start {cfg.warm_start!r} has no skip connections and this run adds them "
                  f"(--no-skips keeps its architecture)")
-        own, theirs = model.config, src.config
-        keys = ("coarse_factor", "coarse_mode", "coarse_rule")
-        if main and theirs.coarse_factor and any(getattr(own, k) != getattr(theirs, k) for k in keys):
-            # The tensors fit either way (product mode adds none), but the run would train another function.
-            log(f"note: warm start {cfg.warm_start!r} multiplies its cf by the coarse planner's (coarse factor "
-                f"{theirs.coarse_factor}, mode {theirs.coarse_mode}, rule {theirs.coarse_rule}) and this run does "
-                f"not (--coarse-factor {theirs.coarse_factor} --coarse-mode {theirs.coarse_mode} --coarse-rule "
-                f"{theirs.coarse_rule} keeps it)")
         try:
             from_transpath(model, src.state_dict())
         except Exception as e:  # noqa: BLE001 - re-raised with the run's context

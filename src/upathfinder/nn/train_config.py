@@ -114,14 +114,11 @@ class TrainConfig:
     coarse_factor: int = _h("0 = off; else a pooling factor f (2 or 4): exact shortest paths on the grid pooled by "
                             "f, computed in the net, used as coarse_mode says (upathfinder.nn.coarse; "
                             "docs/models.md)", 0)
-    coarse_mode: Literal["product", "input", "prior"] = _h(
-        "'product': the net's cf times the coarse cf (coarse_rule) | 'input': four coarse planes appended to the net's "
-        "input | 'prior': 'input' and the net corrects the open-rule cf (output layer zero at the start)", "product")
+    coarse_mode: Literal["input", "prior"] = _h(
+        "'input': four coarse planes appended to the net's input | 'prior': 'input' and the net corrects the "
+        "open-rule cf (output layer zero at the start)", "input")
     coarse_iters: int = _h("relaxation rounds of the coarse shortest paths (a fixed count; a block further in moves "
                            "is 'unknown')", 128)
-    coarse_rule: Literal["open", "linked"] = _h(
-        "mode 'product': 'open' (blocks more than half obstacle are walls) | 'linked' (blocks joined where a fine "
-        "path of at most two moves joins them: one-cell walls stay)", "open")
     ema_decay: float = _h("exponential moving average of the weights (0 = off); validation, the planning probe "
                           "and the saved weights use the average", 0.0)
     warm_start: str | None = _h("None | 'transpath' | a weights path: initial weights (skip gates at 0)",
@@ -266,7 +263,7 @@ class TrainConfig:
                            heads=self.heads, dropout=self.dropout, skips=self.skips, skip_gate=self.skip_gate,
                            norm_groups=min(32, self.hidden), octile_plane=self.octile_plane, arch=self.arch,
                            coarse_factor=self.coarse_factor, coarse_mode=self.coarse_mode,
-                           coarse_iters=self.coarse_iters, coarse_rule=self.coarse_rule,
+                           coarse_iters=self.coarse_iters,
                            base_width=self.base_width, level_blocks=self.level_blocks)
 
     def to_dict(self) -> dict:
@@ -274,6 +271,16 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> TrainConfig:
+        d = dict(d)
+        if d.get("coarse_mode") == "product" or "coarse_rule" in d:
+            # Runs written while a net could multiply its cf by a coarse planner ('product', then the field's
+            # default): with the coarse planner off the field meant nothing.
+            if d.get("coarse_factor"):
+                raise InputError("TrainConfig: coarse_mode 'product' is no longer a training setting (the planner "
+                                 "composes a net with the coarse planner: upathfinder.heuristics); this run "
+                                 "cannot be resumed")
+            d.pop("coarse_rule", None)
+            d.pop("coarse_mode", None)
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
