@@ -90,17 +90,18 @@ def test_planners_sharing_a_model_share_one_prediction(monkeypatch):
 
     monkeypatch.setattr(Network, "cf", fake_cf)
     s = wall_suite()
-    ps = [get_planner(n) for n in ["upath", "bounded:1.5", "focal:2", "upath:transpath", "astar", "coarse"]]
+    ps = [get_planner(n) for n in ["upath", "bounded:1.5", "focal:2", "transpath", "astar", "coarse"]]
     with Evaluator(s, workers=1, show_progress=False) as ev:
         runs = ev.run_many(ps)
     assert list(runs) == [p.name for p in ps]
     # per model: warm-up + one block (the default's network, shared by the bounded and focal guides)
     assert sorted(calls) == sorted(["transpath", "transpath", DEFAULT_UPATH_NET, DEFAULT_UPATH_NET])
     base = runs["astar"]
-    assert np.allclose(runs["upath:transpath"].cost, base.cost)  # cf = 1 alone is octile A*: the same paths
+    assert np.allclose(runs["transpath"].cost, base.cost)  # cf = 1 alone is octile A*: the same paths
     for name in ["upath", "bounded:1.5", "focal:2"]:  # cf = 1 times the coarse planner is the coarse planner
         assert np.allclose(runs[name].cost, runs["coarse"].cost) and runs[name].found.all(), name
-    assert runs["upath"].predict_s == runs["bounded:1.5"].predict_s == runs["focal:2"].predict_s
+    # each reports the shared prediction plus its own finishing (times the coarse planner): the same order
+    assert min(runs[n].predict_s for n in ["upath", "bounded:1.5", "focal:2"]) > 0
 
 
 @pytest.fixture(scope="module")
@@ -128,3 +129,29 @@ def test_jps_and_flowfield_run_their_own_search_specs_in_the_pool(maze_nocut, wo
     assert (res.runs["jps"].expansions < base.expansions).any()
     reach = np.isfinite(get_planner("oracle").heuristics(s.maps, s.goals, s.diagonal)).sum(axis=(1, 2))
     assert np.array_equal(res.runs["flowfield"].expansions, reach)
+
+
+def test_one_network_call_serves_its_composition_and_the_network_alone(monkeypatch):
+    """``upath`` (network x coarse) and ``network`` (the same network alone) in one evaluation: the network runs
+    once per block; each planner finishes its own maps from that one prediction."""
+    from upathfinder.heuristics import DEFAULT_UPATH_NET, Network
+
+    calls = []
+    real = Network.cf
+
+    def counting_cf(self, grids, goals, batch_size=32):
+        calls.append(self.weights)
+        return real(self, grids, goals, batch_size)
+
+    monkeypatch.setattr(Network, "cf", counting_cf)
+    s = wall_suite()
+    names = ["upath", f"network:{DEFAULT_UPATH_NET}", "coarse"]
+    ps = [get_planner(n) for n in names]
+    assert ps[1].source.max_side == 0 and ps[0].network.max_side == 64  # they differ only where a net steps aside
+    with Evaluator(s, workers=1, show_progress=False) as ev:
+        runs = ev.run_many(ps)
+    assert calls == [DEFAULT_UPATH_NET, DEFAULT_UPATH_NET]  # warm-up + one block, for both planners
+    for p in ps[:2]:  # each as if run alone
+        alone = p.solve_batch(s.maps, s.starts, s.goals, s.moves)
+        assert np.array_equal(runs[p.name].expansions, alone.expansions), p.name
+        assert np.allclose(runs[p.name].cost, alone.cost), p.name

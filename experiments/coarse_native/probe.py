@@ -166,6 +166,8 @@ def load(name):
         return tasksets.upf_probe(64, 50), "squeeze"
     if name == "upf128":
         return tasksets.upf_probe(128, 20), "squeeze"
+    if name in ("crops64", "crops128"):
+        return tasksets.crops(int(name[5:]), 300 if name == "crops64" else 150), "squeeze"
     if name == "upf64first":
         return tasksets.upf_first(64, 200), "squeeze"
     if name == "upf128first":

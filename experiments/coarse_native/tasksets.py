@@ -160,3 +160,23 @@ def generated(seed: int = 7, per_map: int = 12):
     for g, name in zip(maps, names):
         out += native(g[None], [name], per_map, seed, "gen")
     return out
+
+
+def crops(side: int, n: int = 300, seed: int = 3):
+    """Random side x side windows of the shared bg512 and street maps at their own resolution (not UPF's
+    downsampled maps), tasks by UPF's rule (upathfinder.tasks.sample_task)."""
+    from upathfinder.tasks import sample_task
+
+    bg = np.load(f"{SHARED}/movingai_bg512/bg512.npz")["maps"]
+    st = np.load(f"{SHARED}/movingai_street/street.npz")
+    pool = [("bg512", m) for m in bg] + [(f"street{r}", m) for r in (256, 512, 1024) for m in st[f"maps_{r}"]]
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        fam, m = pool[int(rng.integers(len(pool)))]
+        r0, c0 = (int(rng.integers(0, m.shape[k] - side + 1)) for k in (0, 1))
+        win = np.ascontiguousarray(m[r0:r0 + side, c0:c0 + side])
+        t = sample_task(win, rng)
+        if t is not None:
+            out.append((fam, t.grid, tuple(t.start), tuple(t.goal)))
+    return out

@@ -12,6 +12,7 @@ Example:
 """
 
 from upathfinder.core.astar import BatchResult, astar, astar_batch
+from upathfinder.core.coarse import coarse_heuristic, coarse_search
 from upathfinder.core.dijkstra import correction_factor, dijkstra, dijkstra_batch, learned_heuristic
 from upathfinder.core.flowfield import descend, flow_field
 from upathfinder.core.grid import Diagonal, Moves, octile
@@ -46,6 +47,8 @@ __all__ = [
     "WeightsError",
     "astar",
     "astar_batch",
+    "coarse_heuristic",
+    "coarse_search",
     "correction_factor",
     "descend",
     "dijkstra",

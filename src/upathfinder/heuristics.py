@@ -39,7 +39,8 @@ from upathfinder.core.grid import Moves, octile_batch
 from upathfinder.devices import check_device
 from upathfinder.errors import InputError
 
-__all__ = ["Heuristic", "Octile", "Coarse", "Network", "Given", "Product", "DEFAULT_UPATH", "default_upath"]
+__all__ = ["Heuristic", "Octile", "Coarse", "Network", "Given", "Product", "multiply", "DEFAULT_UPATH",
+           "DEFAULT_UPATH_NET", "DEFAULT_UPATH_MAX_SIDE", "default_upath"]
 
 
 class Heuristic:
@@ -204,7 +205,11 @@ class Network(Heuristic):
         return learned_heuristic(self.cf(g3, goals, batch_size), np.asarray(goals))
 
     def key(self):
-        return ("network", str(self.weights), self.device, bool(self.fast), self.backend, self.max_side)
+        return self.prediction_key() + (self.max_side,)
+
+    def prediction_key(self) -> tuple:
+        """Equal keys predict equal cf maps wherever both networks run (:attr:`max_side` aside)."""
+        return ("network", str(self.weights), self.device, bool(self.fast), self.backend)
 
     def check(self, moves, costs=False, planner=""):
         name = f"planner {planner!r}" if planner else f"network {self.weights!r}"
@@ -273,24 +278,7 @@ class Product(Heuristic):
 
     def maps(self, grids, goals, moves, batch_size=32):
         g3 = grids if grids.ndim == 3 else grids[None]
-        out = None
-        base = None
-        for p in self.parts:
-            h = p.maps(g3, goals, moves, batch_size)
-            if h is None:
-                continue
-            if out is None:
-                out = np.array(h, dtype=np.float64)
-                continue
-            if base is None:
-                base = octile_batch(g3.shape[1:], np.asarray(goals)) if moves.connectivity == 8 else np.stack(
-                    [moves.base(g3.shape[1:], t) for t in np.asarray(goals)])
-            with np.errstate(invalid="ignore", divide="ignore"):
-                ratio = np.where(base > 0, h / np.where(base > 0, base, 1.0), 1.0)
-            out *= ratio
-        if out is not None:
-            out[np.isnan(out)] = np.inf  # inf * 0: a cell one factor prunes stays pruned
-        return out
+        return multiply([p.maps(g3, goals, moves, batch_size) for p in self.parts], g3.shape[1:], goals, moves)
 
     def key(self):
         return ("product",) + tuple(p.key() for p in self.parts)
@@ -311,6 +299,36 @@ class Product(Heuristic):
 
     def __str__(self) -> str:
         return " x ".join(str(p) for p in self.parts) or "octile"
+
+
+def multiply(maps: list[np.ndarray | None], shape: tuple[int, int], goals: np.ndarray,
+             moves: Moves) -> np.ndarray | None:
+    """The product rule of :class:`Product` on computed maps (None = a built-in, neutral factor):
+    ``h = h_1 * prod_{i > 1}(h_i / h_base)``, 0 at the goal, inf where any factor is inf.
+
+    Example:
+        >>> h = np.array([[[4.0, 2.0, 0.0]]])                  # twice the octile distance to (0, 2)
+        >>> multiply([h, None, h], (1, 3), np.array([[0, 2]]), Moves()).tolist()
+        [[[8.0, 4.0, 0.0]]]
+    """
+    out = None
+    base = None
+    for h in maps:
+        if h is None:
+            continue
+        if out is None:
+            out = np.array(h, dtype=np.float64)
+            continue
+        if base is None:
+            goals = np.asarray(goals)
+            base = octile_batch(shape, goals) if moves.connectivity == 8 else np.stack(
+                [moves.base(shape, t) for t in goals])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = np.where(base > 0, h / np.where(base > 0, base, 1.0), 1.0)
+        out *= ratio
+    if out is not None:
+        out[np.isnan(out)] = np.inf  # inf * 0: a cell one factor prunes stays pruned
+    return out
 
 
 #: The network of the default ``upath``: session 3's tensors (beta-figures maps, 64x64, no skips, no mask).

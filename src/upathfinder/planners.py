@@ -31,7 +31,7 @@ from upathfinder.core.jps import check_jps, jps, jps_batch
 from upathfinder.core.result import SearchResult
 from upathfinder.devices import check_device
 from upathfinder.errors import InputError
-from upathfinder.heuristics import Coarse, Heuristic, Network, default_upath
+from upathfinder.heuristics import Coarse, Heuristic, Network, Product, default_upath, multiply
 
 __all__ = ["Planner", "AStarPlanner", "CoarsePlanner", "OraclePlanner", "LearnedPlanner", "HeuristicPlanner",
            "GuidedPlanner", "BoundedPlanner", "FocalPlanner", "JPSPlanner", "FlowFieldPlanner", "PreparedGoal",
@@ -193,6 +193,23 @@ class Planner:
         if type(self).heuristics is Planner.heuristics:
             return ("octile",)
         return ("object", id(self))
+
+    def shared_key(self, shape: tuple[int, int] | None = None) -> tuple | None:
+        """The key of the expensive part of :meth:`heuristics` on maps of ``shape`` that planners with equal keys
+        share (a network's prediction): an evaluation computes it once (:meth:`shared_heuristics`) and each
+        planner finishes its own maps from it (:meth:`finish_heuristics`). By default the whole heuristic
+        (:meth:`heuristic_key`)."""
+        return self.heuristic_key()
+
+    def shared_heuristics(self, grids: np.ndarray, goals: np.ndarray, moves: Moves | Diagonal | str,
+                          batch_size: int = 32) -> np.ndarray | None:
+        """The shared part of :meth:`heuristics` (by default all of it)."""
+        return self.heuristics(grids, goals, moves, batch_size)
+
+    def finish_heuristics(self, shared: np.ndarray | None, grids: np.ndarray, goals: np.ndarray,
+                          moves: Moves | Diagonal | str) -> np.ndarray | None:
+        """This planner's heuristics from the shared part (by default the shared part itself)."""
+        return shared
 
     def search(self, grid: np.ndarray, start: Sequence[int], goal: Sequence[int], heuristic: np.ndarray | None,
                diagonal: Moves | Diagonal | str, record_order: bool = False,
@@ -591,10 +608,77 @@ class LearnedPlanner(Planner):
         h = self.source.maps(grids3, np.asarray(goals), Moves.of(diagonal), batch_size)
         return octile_batch(grids3.shape[1:], np.asarray(goals)) if h is None else h
 
+    def _coarse_alone(self, shape: tuple[int, ...]) -> Coarse | None:
+        """The coarse factor when it is all this planner computes on maps of ``shape`` (its network steps aside
+        there), else None."""
+        parts = self.source.factors()
+        nets = [p for p in parts if isinstance(p, Network)]
+        rest = [p for p in parts if not isinstance(p, Network)]
+        if len(rest) == 1 and isinstance(rest[0], Coarse) and nets and not any(n.applies(shape) for n in nets):
+            return rest[0]
+        return None
+
+    def warm_up(self, diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE) -> float:
+        t = super().warm_up(diagonal)
+        if t and any(isinstance(p, Coarse) for p in self.source.factors()):
+            t0 = time.perf_counter()  # the search a map its network steps aside on runs (coarse_search)
+            coarse_search(np.zeros((4, 4), dtype=bool), (0, 0), (3, 3), diagonal)
+            t += time.perf_counter() - t0
+        return t
+
+    def _goal_heuristic(self, grid, goal, moves, costs):
+        if self._coarse_alone(grid.shape) is not None:
+            return None  # one query's worth, inside the search (coarse_search), instead of the whole map's
+        return super()._goal_heuristic(grid, goal, moves, costs)
+
+    def search(self, grid, start, goal, heuristic, diagonal, record_order=False, costs=None):
+        coarse = self._coarse_alone(grid.shape) if heuristic is None else None
+        if coarse is not None:
+            return coarse_search(grid, start, goal, diagonal, block=coarse.block, hops=coarse.hops,
+                                 record_order=record_order)
+        return super().search(grid, start, goal, heuristic, diagonal, record_order, costs)
+
     def heuristic_key(self):
         if type(self).heuristics is not LearnedPlanner.heuristics or self.search_spec().kind == "solve":
             return super().heuristic_key()
         return ("learned",) + self.source.key()
+
+    def _network_split(self) -> tuple[Network, Product] | None:
+        """(the network, the other factors) when the heuristic is one network times cheap factors."""
+        if type(self).heuristics is not LearnedPlanner.heuristics or self.search_spec().kind == "solve":
+            return None
+        nets = [p for p in self.source.factors() if isinstance(p, Network)]
+        if len(nets) != 1:
+            return None
+        return nets[0], Product(tuple(p for p in self.source.factors() if p is not nets[0]))
+
+    def shared_key(self, shape=None):
+        split = self._network_split()
+        if split is None:
+            return super().shared_key(shape)
+        net, rest = split
+        if shape is not None and not net.applies(shape):
+            return ("network steps aside",) + rest.key()  # nothing to predict: the rest is this planner's own
+        return ("learned",) + net.prediction_key()
+
+    def shared_heuristics(self, grids, goals, moves, batch_size=32):
+        split = self._network_split()
+        if split is None:
+            return super().shared_heuristics(grids, goals, moves, batch_size)
+        grids3 = grids if grids.ndim == 3 else grids[None]
+        return split[0].maps(grids3, np.asarray(goals), Moves.of(moves), batch_size)
+
+    def finish_heuristics(self, shared, grids, goals, moves):
+        split = self._network_split()
+        if split is None:
+            return super().finish_heuristics(shared, grids, goals, moves)
+        grids3 = grids if grids.ndim == 3 else grids[None]
+        goals = np.asarray(goals)
+        moves = Moves.of(moves)
+        if not split[0].applies(grids3.shape):
+            shared = None  # a lead whose network runs on these maps computed it; this one steps aside
+        h = multiply([shared, split[1].maps(grids3, goals, moves)], grids3.shape[1:], goals, moves)
+        return octile_batch(grids3.shape[1:], goals) if h is None else h
 
 
 @dataclass
@@ -634,6 +718,24 @@ class GuidedPlanner(Planner):
         key = self.guide.heuristic_key()
         # an octile guide is None in its own phase but a map here; a guide with its own solve shares nothing
         return ("octile", "map") if key == ("octile",) else key if key is not None else ("object", id(self))
+
+    def shared_key(self, shape=None):
+        if type(self).heuristics is not GuidedPlanner.heuristics or self.search_spec().kind == "solve":
+            return super().shared_key(shape)
+        key = self.guide.shared_key(shape)
+        return ("octile", "map") if key == ("octile",) else key if key is not None else ("object", id(self))
+
+    def shared_heuristics(self, grids, goals, moves, batch_size=32):
+        if type(self).heuristics is not GuidedPlanner.heuristics:
+            return super().shared_heuristics(grids, goals, moves, batch_size)
+        return self.guide.shared_heuristics(grids if grids.ndim == 3 else grids[None], goals, moves, batch_size)
+
+    def finish_heuristics(self, shared, grids, goals, moves):
+        if type(self).heuristics is not GuidedPlanner.heuristics:
+            return super().finish_heuristics(shared, grids, goals, moves)
+        g3 = grids if grids.ndim == 3 else grids[None]
+        h = self.guide.finish_heuristics(shared, g3, goals, moves)
+        return octile_batch(g3.shape[1:], np.asarray(goals)) if h is None else h
 
 
 @dataclass

@@ -129,13 +129,15 @@ class Evaluator:
     def run_many(self, planners: Sequence[Planner], indices: np.ndarray | None = None, *, batch_size: int = 32,
                  desc: str | None = None) -> dict[str, PlannerRun]:
         """Run planners on tasks ``indices`` (default all): one heuristic phase per group of planners that share
-        a heuristic (:meth:`~upathfinder.planners.Planner.heuristic_key`: a network's prediction serves ``upath``
-        and every ``bounded``/``focal`` bound guided by that model), then each planner's own search
+        its expensive part (:meth:`~upathfinder.planners.Planner.shared_key`: a network's prediction serves
+        ``upath``, ``network`` of the same weights and every ``bounded``/``focal`` bound guided by that model; each
+        then finishes its own maps, e.g. times the coarse planner), then each planner's own search
         (:meth:`~upathfinder.planners.Planner.search_spec`) in the worker pool.
 
         Returns:
-            ``{name: PlannerRun}`` in the order given; ``predict_s`` is the group's heuristic phase (what each
-            planner would cost alone), ``search_s`` each planner's own.
+            ``{name: PlannerRun}`` in the order given; ``predict_s`` is the group's shared heuristic phase plus
+            the planner's own finishing of it (what each planner would cost alone), ``search_s`` each planner's
+            own.
 
         Example:
             >>> from upathfinder.examples import wall_suite
@@ -146,7 +148,7 @@ class Evaluator:
         """
         groups: dict[object, list[Planner]] = {}
         for p in planners:
-            key = p.heuristic_key()
+            key = p.shared_key(self.suite.shape)
             # no heuristic phase (octile, or a planner's own solve_batch): nothing to share, one run each
             groups.setdefault(("alone", id(p)) if key in (None, ("octile",)) else key, []).append(p)
         runs: dict[str, PlannerRun] = {}
@@ -164,7 +166,8 @@ class Evaluator:
         out = {p.name: {"cost": np.full(m, np.inf), "expansions": np.zeros(m, np.int64),
                         "generated": np.zeros(m, np.int64), "found": np.zeros(m, bool)} for p in group}
         search_s = dict.fromkeys(out, 0.0)
-        needs_h = lead.heuristic_key() not in (None, ("octile",))
+        finish_s = dict.fromkeys(out, 0.0)  # each planner's own part of the heuristic phase (after the shared one)
+        needs_h = lead.shared_key(s.shape) not in (None, ("octile",))
         if desc is None:
             desc = lead.name if len(group) == 1 else f"{lead.name} +{len(group) - 1} sharing its heuristic"
         bars = PhaseBars(desc, m, m * len(group), predict=needs_h, disable=None if self.show_progress else True)
@@ -180,7 +183,9 @@ class Evaluator:
             else:
                 if key not in self._warm:  # once per heuristic: model load, device init (untimed)
                     first = idx[:1]
-                    lead.heuristics(s.maps[first], s.goals[first], s.moves, batch_size)
+                    shared = lead.shared_heuristics(s.maps[first], s.goals[first], s.moves, batch_size)
+                    for p in group:
+                        p.finish_heuristics(shared, s.maps[first], s.goals[first], s.moves)
                     self._warm[key] = lead  # holding it keeps an id in the key from being reused
                 h, w = s.shape
                 block = max(1, min(_BLOCK_TASKS, _BLOCK_BYTES // (h * w * 8)))
@@ -189,17 +194,21 @@ class Evaluator:
                     sel = idx[a:a + block]
                     t0 = time.perf_counter()
                     with bars.predicting():
-                        heur = lead.heuristics(s.maps[sel], s.goals[sel], s.moves, batch_size)
+                        shared = lead.shared_heuristics(s.maps[sel], s.goals[sel], s.moves, batch_size)
                     predict_s += time.perf_counter() - t0
                     bars.predicted(a + sel.size)
-                    if heur is not None and np.shape(heur) != (sel.size, h, w):
-                        raise InputError(f"planner {lead.name!r}: heuristics have shape {np.shape(heur)}, "
-                                         f"expected {(sel.size, h, w)}")
                     for p, spec in zip(group, specs, strict=True):
+                        t1 = time.perf_counter()
+                        heur = p.finish_heuristics(shared, s.maps[sel], s.goals[sel], s.moves)
+                        finish_s[p.name] += time.perf_counter() - t1
+                        if heur is not None and np.shape(heur) != (sel.size, h, w):
+                            raise InputError(f"planner {p.name!r}: heuristics have shape {np.shape(heur)}, "
+                                             f"expected {(sel.size, h, w)}")
                         t1 = time.perf_counter()
                         self._pool.search(sel, heur, spec, out[p.name], np.arange(a, a + sel.size), bars.searched)
                         search_s[p.name] += time.perf_counter() - t1
-                    del heur
+                        del heur
+                    del shared
         finally:
             bars.close()
         runs = {}
@@ -207,8 +216,8 @@ class Evaluator:
             o = out[p.name]
             weights = p.weights_used()
             runs[p.name] = PlannerRun(p.name, float(p.weight), bool(p.learned), o["cost"], o["expansions"],
-                                      o["generated"], o["found"], predict_s, search_s[p.name], int(batch_size),
-                                      _device(p), weights[0] if weights else None)
+                                      o["generated"], o["found"], predict_s + finish_s[p.name], search_s[p.name],
+                                      int(batch_size), _device(p), weights[0] if weights else None)
         return runs
 
 
