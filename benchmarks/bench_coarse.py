@@ -64,6 +64,12 @@ def street(count: int, per_map: int) -> tuple[str, str, list] | None:
     return f"1024 (street, {count} maps x {per_map} random pairs)", "nocut", out
 
 
+def fresh_goal() -> None:
+    from upathfinder.core import coarse
+
+    coarse._goal_states.key = None
+
+
 def measure(rule: str, tasks: list) -> dict:
     from upathfinder.core.coarse import coarse_search
 
@@ -90,10 +96,13 @@ def measure(rule: str, tasks: list) -> dict:
         c4 = clock()
         c = upathfinder.astar(grid, s, goal, heuristic=h, diagonal=rule)
         c5 = clock()
+        fresh_goal()
+        c5b = clock()
         lazy = coarse_search(grid, s, goal, rule)  # the coarse planner: h computed inside the search
         c6 = clock()
+        fresh_goal()  # each query as the first to its goal (no block distances left by the one before)
         u, predict_s, search_s = up.plan_timed(grid, s, goal, rule)
-        for k, dt in zip(t, (c1 - c0, c2 - c1, c3 - c2, c4 - c3, c5 - c4, c6 - c5, predict_s + search_s),
+        for k, dt in zip(t, (c1 - c0, c2 - c1, c3 - c2, c4 - c3, c5 - c4, c6 - c5b, predict_s + search_s),
                          strict=True):
             t[k].append(dt)
         assert (lazy.cost, lazy.expansions) == (c.cost, c.expansions)

@@ -237,11 +237,17 @@ def coarse_state(links, Hb, Wb, f, tb, sb):
     (octile distance in blocks, consistent, so a closed block's distance is exact) runs only as far as
     :func:`_coarse_h` asks: an ellipse around the start and the goal instead of a Dijkstra's disc."""
     nb = Hb * Wb
-    dist = np.full(nb, np.inf)
-    done = np.zeros(nb, dtype=np.uint8)
-    hk = np.empty(8 * nb + 8, dtype=np.float64)
-    hi = np.empty(8 * nb + 8, dtype=np.int64)
-    size = np.zeros(1, dtype=np.int64)
+    return coarse_state_into(links, Wb, f, tb, sb, np.empty(nb, dtype=np.float64), np.empty(nb, dtype=np.uint8),
+                             np.empty(8 * nb + 8, dtype=np.float64), np.empty(8 * nb + 8, dtype=np.int64),
+                             np.zeros(1, dtype=np.int64))
+
+
+@njit(cache=True)
+def coarse_state_into(links, Wb, f, tb, sb, dist, done, hk, hi, size):
+    """:func:`coarse_state` on given buffers (dist and done of Hb * Wb entries, the heap of 8 * Hb * Wb + 8),
+    which it resets: a thread reuses them for every goal instead of allocating megabytes per query."""
+    dist[:] = np.inf
+    done[:] = 0
     dist[tb] = 0.0
     size[0] = heap_push(hk, hi, 0, _block_h(tb, sb, Wb), tb)
     return links, dist, done, hk, hi, size, f, Wb, sb

@@ -299,8 +299,14 @@ def _goal_state(graph: CoarseGraph, goal: tuple[int, int], start: tuple[int, int
     if _goal_states.key != key:
         hb, wb = graph.blocks
         f = graph.block
-        _goal_states.state = KS.coarse_state(graph.links.ravel(), hb, wb, f, (goal[0] // f) * wb + goal[1] // f,
-                                             (start[0] // f) * wb + start[1] // f)
+        nb = hb * wb
+        bufs = getattr(_goal_states, "bufs", None)
+        if bufs is None or bufs[0].shape[0] != nb:
+            bufs = _goal_states.bufs = (np.empty(nb, dtype=np.float64), np.empty(nb, dtype=np.uint8),
+                                        np.empty(8 * nb + 8, dtype=np.float64), np.empty(8 * nb + 8, dtype=np.int64),
+                                        np.zeros(1, dtype=np.int64))
+        _goal_states.state = KS.coarse_state_into(graph.links.ravel(), wb, f, (goal[0] // f) * wb + goal[1] // f,
+                                                  (start[0] // f) * wb + start[1] // f, *bufs)
         _goal_states.key = key
         _goal_states.graph = graph  # keeps the id in the key from being reused while the state lives
     return _goal_states.state
