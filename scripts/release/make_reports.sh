@@ -7,5 +7,5 @@ UP=.venv/bin/upathfinder
 $UP report --suite upf64 --out reports/upf64 --per-topology "${PER64:-100}" \
     --batch-sizes 1,5,10,50,100,500 "$@"
 $UP report --suite upf128 --out reports/upf128 --per-topology "${PER128:-50}" \
-    --planners astar upath transpath wastar:2 wastar:5 wastar:10 oracle \
+    --planners astar upath coarse transpath wastar:2 wastar:5 wastar:10 oracle \
     --batch-sizes 1,5,10,50,100 --timing-tasks 100 "$@"

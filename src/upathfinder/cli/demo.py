@@ -3,7 +3,8 @@
 Builds the first N tasks of every UPF-64 topology (task i depends only on (seed, topology, i), so these are
 exactly the first N tasks of the full UPF-64), evaluates A*, WA* (w = 1.1 ... 10) and the default UPath model,
 prints Table 1 and writes the report (Markdown + figures) and one `upathfinder plan` picture on a bundled
-Baldur's Gate map. With --full: every shipped UPath model, TransPath, the oracle and the equal-bound section.
+Baldur's Gate map. With --full: the coarse planner, every shipped network alone, TransPath, the oracle and the
+equal-bound section.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="batch sizes of the runtime figure, timed on as many tasks as the largest (default 1,10,30; "
                         "the report uses 1,...,500)")
     p.add_argument("--full", action="store_true",
-                   help="the full comparison: every shipped UPath model, TransPath, the oracle and bounded/focal "
+                   help="the full comparison: every shipped network alone, TransPath, the oracle and bounded/focal "
                         "at equal bounds (several minutes on a CPU; default: A*, WA*, the coarse planner and the "
                         "default upath)")
     p.add_argument("--device", default="cpu", help="network device (default cpu)")

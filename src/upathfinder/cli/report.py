@@ -1,9 +1,9 @@
 """``upathfinder report``: evaluate the paper's planners on a suite and write report.md, PNG figures and eval.json.
 
-Table 1 (A*, every shipped UPath model, WA* w = 2, 5, 10, TransPath, oracle) with the per-topology breakdown,
-the WA* frontier, the J(lambda) trade-off with crossovers, the equal-bound comparison (WA* w = B, bounded:B,
-focal:B), runtime against batch size (CPU, and CUDA when present), the ablation, the 128x128 transfer and
-Fig. 1-like pictures.
+Table 1 (A*, the default upath, coarse, every shipped network alone, WA* w = 2, 5, 10, TransPath, oracle) with
+the per-topology breakdown, the WA* frontier, the J(lambda) trade-off with crossovers, the equal-bound comparison
+(WA* w = B, bounded:B, focal:B), runtime against batch size (CPU, and CUDA when present), the ablation, the
+128x128 transfer and Fig. 1-like pictures.
 
 Example:
     upathfinder report --suite upf64 --per-topology 20 --batch-sizes 1,10 --out my-report/
@@ -31,7 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--per-topology", type=int, default=None, metavar="N",
                    help="only the first N tasks of each topology")
     p.add_argument("--planners", nargs="+", default=None, metavar="NAME",
-                   help="Table 1 rows (default: A*, shipped UPath models, WA* 2/5/10, TransPath, oracle)")
+                   help="Table 1 rows (default: A*, upath, coarse, each shipped network alone, WA* 2/5/10, TransPath, "
+                        "oracle)")
     p.add_argument("--batch-sizes", default="1,5,10,50,100,500",
                    help="batch sizes of the runtime figure (default 1,5,10,50,100,500)")
     p.add_argument("--batch-size", type=int, default=32, help="batch size of the main evaluation (default 32)")
