@@ -108,7 +108,7 @@ def test_click_a_task_run_planners_and_compare_with_the_library(page_and_task):
     page.mouse.move(click_box["x"] + (start[1] + 0.5) * click_box["width"] / w,
                     click_box["y"] + (start[0] + 0.5) * click_box["height"] / h)
     cf, _ = correction_factor(grid, goal, MAP_RULE)
-    pred = get_planner("upath").predict(grid[None], np.array([goal]))[0]
+    pred = get_planner("upath").predict(grid[None], np.array([goal]), moves=MAP_RULE)[0]
     hover = page.inner_text("#hover")
     assert f"true {cf[start]:.3f}" in hover and f"predicted {round(float(pred[start]), 4):.3f}" in hover, hover
 

@@ -294,7 +294,9 @@ def _rounded(a: np.ndarray) -> list:
 
 
 def handle_predict(data: ViewData, req: dict) -> dict:
-    """``POST /api/predict``: the cf a learned planner predicts for ``map`` and ``goal``."""
+    """``POST /api/predict``: the cf a learned planner searches with for ``map`` and ``goal`` under the request's
+    rule (the default ``upath``: its network's cf times the coarse planner's, or the coarse planner's alone where
+    the network steps aside)."""
     from upathfinder.planners import LearnedPlanner
 
     grid = parse_grid(_field(req, "map", list))
@@ -302,11 +304,11 @@ def handle_predict(data: ViewData, req: dict) -> dict:
     name = req.get("planner", "upath")
     planner, lock = data.planner(name)
     if not isinstance(planner, LearnedPlanner):
-        raise InputError(f"planner {name!r} predicts no cf (use upath[:WEIGHTS] or transpath)")
+        raise InputError(f"planner {name!r} predicts no cf (use upath[:WEIGHTS], network[:WEIGHTS] or transpath)")
     with lock:
         compile_s = planner.warm_up(_diagonal(req))
         t0 = time.perf_counter()
-        cf = planner.predict(grid[None], np.array([goal], dtype=np.int64), batch_size=1)[0]
+        cf = planner.predict(grid[None], np.array([goal], dtype=np.int64), batch_size=1, moves=_diagonal(req))[0]
         dt = time.perf_counter() - t0
     return {"planner": name, "cf": _rounded(cf), "time_s": dt, "compile_s": compile_s}
 

@@ -319,7 +319,8 @@ async function refreshLayer() {
   try {
     if ((kind === "pred" || kind === "diff") && !S.layers.pred) {
       status(`predicting cf with ${$("layer-planner").value}…`);
-      S.layers.pred = (await post("/api/predict", {map: rows(), goal: S.goal, planner: $("layer-planner").value})).cf;
+      S.layers.pred = (await post("/api/predict", {map: rows(), goal: S.goal, planner: $("layer-planner").value,
+                                                   diagonal: $("diagonal").value})).cf;
     }
     if ((kind === "true" || kind === "diff") && !S.layers.true) {
       S.layers.true = await post("/api/truth", {map: rows(), goal: S.goal, diagonal: $("diagonal").value});
