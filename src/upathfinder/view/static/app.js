@@ -463,7 +463,7 @@ async function init() {
   $("run").onclick = run;
   $("layer").onchange = refreshLayer;
   $("layer-planner").onchange = () => { delete S.layers.pred; refreshLayer(); };
-  $("diagonal").onchange = () => { delete S.layers.true; refreshLayer(); };
+  $("diagonal").onchange = () => { delete S.layers.true; delete S.layers.pred; refreshLayer(); };
   $("replay").oninput = () => { stopPlay(); S.step = Number($("replay").value); drawPanels(); };
   $("play").onclick = () => {
     if (S.playing) { stopPlay(); return; }
