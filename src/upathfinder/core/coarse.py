@@ -328,10 +328,14 @@ def coarse_search(grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
         >>> (r.cost, r.expansions, r.path) == (e.cost, e.expansions, e.path)
         True
     """
+    from upathfinder.core.astar import _key_bits
+
     grid = check_grid(grid)
-    graph = _cached_graph(grid, check_block(block), check_coarse(diagonal), hops)
     s = check_cell(grid, start, "start")
     t = check_cell(grid, goal, "goal")
+    moves = check_coarse(diagonal)
+    _key_bits(grid)  # a map too large for the search is refused before its block graph is built
+    graph = _cached_graph(grid, check_block(block), moves, hops)
     return search_with_state(grid, s, t, graph, _goal_state(graph, t, s), record_order)
 
 
@@ -372,6 +376,8 @@ def coarse_search_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray
     g3, starts, goals, _ = check_batch(grids, starts, goals, None)
     moves = check_coarse(diagonal)
     block = check_block(block)
+    if starts.shape[0]:
+        _key_bits(g3)  # before any block graph is built
     n, H, W = starts.shape[0], g3.shape[1], g3.shape[2]
     _, (cost, exp, gen, found) = batch_buffers(g3, n)
     no_order = np.empty(0, dtype=np.int64)
