@@ -24,13 +24,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _data import street_maps  # noqa: E402
 from _report import load_average, publish, stamp  # noqa: E402
 
 import upathfinder  # noqa: E402
 from upathfinder.core.coarse import coarse_graph, coarse_heuristic  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared" / "data"
 
 
 def bundled() -> tuple[str, str, list]:
@@ -48,13 +46,12 @@ def upf(size: int) -> tuple[str, str, list]:
 
 
 def street(count: int, per_map: int) -> tuple[str, str, list] | None:
-    f = SHARED / "movingai_street" / "street.npz"
-    if not f.exists() or count == 0:
+    maps = street_maps(1024, count)
+    if maps is None:
         return None
-    d = np.load(f)
     rng = np.random.default_rng(0)
     out = []
-    for grid in d["maps_1024"][:count]:
+    for grid in maps:
         grid = np.ascontiguousarray(grid)
         free = np.argwhere(~grid)
         for _ in range(per_map):

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _data import street_maps  # noqa: E402
 from _report import load_average, stamp, write_section  # noqa: E402
 
 import upathfinder  # noqa: E402
@@ -39,13 +40,12 @@ def scen_set(path: Path) -> tuple[str, list[tuple[np.ndarray, np.ndarray, np.nda
 
 
 def street_set(count: int, per_map: int = 200) -> tuple[str, list] | None:
-    f = SHARED / "movingai_street" / "street.npz"
-    if not f.exists() or count == 0:
+    maps = street_maps(512, count)
+    if maps is None:
         return None
-    d = np.load(f)
     rng = np.random.default_rng(0)
     out = []
-    for grid in d["maps_512"][:count]:
+    for grid in maps:
         free = np.argwhere(~grid)
         goal = tuple(int(x) for x in free[rng.integers(len(free))])
         reach = np.argwhere(np.isfinite(upathfinder.dijkstra(grid, goal, "nocut")))
