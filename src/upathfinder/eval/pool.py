@@ -20,6 +20,7 @@ from concurrent.futures.process import BrokenProcessPool
 import numpy as np
 
 from upathfinder.core.astar import astar_batch
+from upathfinder.core.coarse import coarse_search_batch
 from upathfinder.core.flowfield import descend_batch
 from upathfinder.core.focal import FOCAL_KEYS, bounded_batch, focal_batch
 from upathfinder.core.grid import Moves
@@ -83,8 +84,8 @@ def _search_job(maps_path: str, cells_path: str, idx: np.ndarray, h_path: str | 
 
 
 def _warm() -> int:
-    # Load the compiled kernels (A*, bounded A*, both focal keys, JPS, the flow field's descent) from numba's
-    # disk cache before any timing.
+    # Load the compiled kernels (A*, bounded A*, both focal keys, JPS, the flow field's descent, the coarse
+    # planner's block graph and lazy search) from numba's disk cache before any timing.
     g, s, t, h = np.zeros((1, 2, 2), bool), np.zeros((1, 2), np.int64), np.ones((1, 2), np.int64), np.zeros((1, 2, 2))
     astar_batch(g, s, t)
     bounded_batch(g, s, t, h, bound=1.5)
@@ -92,6 +93,7 @@ def _warm() -> int:
         focal_batch(g, s, t, h, bound=1.5, key=key)
     jps_batch(g, s, t, diagonal="nocut")
     descend_batch(g, h, s, t)
+    coarse_search_batch(g, s, t)
     return os.getpid()
 
 
