@@ -14,16 +14,20 @@ from numba import njit
 from upathfinder.core._kernels import _DC, _DR, SQRT2, _move_ok, coarse_cell_h, heap_pop, heap_push
 
 
-@njit(cache=True, inline="always")
-def _dir(dr, dc):
-    """The direction index (``_DR``/``_DC`` order) of a block step (dr, dc) != (0, 0)."""
-    if dr == 0:
-        return 2 if dc < 0 else 3
-    if dc == 0:
-        return 0 if dr < 0 else 1
-    if dr < 0:
-        return 4 if dc < 0 else 5
-    return 6 if dc < 0 else 7
+def _quad_links() -> np.ndarray:
+    """_QUAD_LINKS[a, mask]: the direction bits from quad position a (0-3: row-major in a 2x2 quad of blocks) to
+    every other position in ``mask``."""
+    k_of = {(int(dr), int(dc)): k for k, (dr, dc) in enumerate(zip(_DR, _DC))}
+    out = np.zeros((4, 16), dtype=np.uint8)
+    for a in range(4):
+        for mask in range(16):
+            for b in range(4):
+                if b != a and (mask >> b) & 1:
+                    out[a, mask] |= 1 << k_of[((b >> 1) - (a >> 1), (b & 1) - (a & 1))]
+    return out
+
+
+_QUAD_LINKS = _quad_links()
 
 
 @njit(cache=True)
@@ -59,20 +63,18 @@ def block_links(blocked, H, W, f, diag, hops, links):
             for k in range(8):
                 nr = r + _DR[k]
                 nc = c + _DC[k]
-                if _move_ok(blocked, H, W, r, c, nr, nc, k, diag):
-                    mask |= 1 << (2 * (nr // f - qr) + (nc // f - qc))
+                if nr < 0 or nr >= H or nc < 0 or nc >= W:
+                    continue
+                bit = 1 << (2 * (nr // f - qr) + (nc // f - qc))
+                # a block already in the mask (the cell's own, or reached by an earlier move) needs no test
+                if not mask & bit and _move_ok(blocked, H, W, r, c, nr, nc, k, diag):
+                    mask |= bit
             if mask == (1 << own):
                 continue
             for a in range(4):
                 if not (mask >> a) & 1 or (hops < 2 and a != own):
                     continue
-                ar = qr + (a >> 1)
-                ac = qc + (a & 1)
-                for b in range(4):
-                    if b == a or not (mask >> b) & 1:
-                        continue
-                    k = _dir((b >> 1) - (a >> 1), (b & 1) - (a & 1))
-                    links[ar * Wb + ac] |= np.uint8(1 << k)
+                links[(qr + (a >> 1)) * Wb + qc + (a & 1)] |= _QUAD_LINKS[a, mask]
 
 
 @njit(cache=True)

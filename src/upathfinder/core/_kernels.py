@@ -394,9 +394,15 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
                 else:
                     in_open = True
             if cs is not None:
-                hv = _coarse_h(cs, H, W, nr, nc, gr, gc)
-                if hv == np.inf:
-                    continue
+                # harr caches each generated cell's h for this search (a cell is generated again when its g
+                # improves); seen[v] == stamp says it was computed here
+                if seen[v] == stamp:
+                    hv = harr[v]
+                else:
+                    hv = _coarse_h(cs, H, W, nr, nc, gr, gc)
+                    if hv == np.inf:
+                        continue
+                    harr[v] = hv
             elif hmode == 0:
                 hv = _base_h(nr, nc, gr, gc, diag)
                 if carr is not None:

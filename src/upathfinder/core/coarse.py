@@ -66,7 +66,6 @@ __all__ = ["CoarseGraph", "coarse_graph", "coarse_heuristic", "coarse_batch", "c
 DEFAULT_BLOCK = 2
 #: Fine moves a link may take (1 or 2). 1 keeps fewer links: fewer expansions, but 10-20 points fewer optimal paths.
 DEFAULT_HOPS = 2
-_NO_H = np.zeros(1, dtype=np.float64)
 
 
 def check_block(block: object) -> int:
@@ -339,6 +338,14 @@ def coarse_search(grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
     return search_with_state(grid, s, t, graph, _goal_state(graph, t, s), record_order)
 
 
+def _h_cache(cells: int) -> np.ndarray:
+    """The thread's buffer in which a lazy search keeps the h of the cells it generated."""
+    buf = getattr(_goal_states, "hbuf", None)
+    if buf is None or buf.shape[0] != cells:
+        buf = _goal_states.hbuf = np.empty(cells, dtype=np.float64)
+    return buf
+
+
 def search_with_state(grid: np.ndarray, s: tuple[int, int], t: tuple[int, int], graph: CoarseGraph, state: tuple,
                       record_order: bool = False) -> SearchResult:
     """One A* search on the lazy coarse heuristic ``state`` of goal ``t`` (checked inputs)."""
@@ -348,9 +355,9 @@ def search_with_state(grid: np.ndarray, s: tuple[int, int], t: tuple[int, int], 
     ws, stamp = _workspace(H * W)
     si, ti = s[0] * W + s[1], t[0] * W + t[1]
     order = np.empty(H * W, dtype=np.int64) if record_order else np.empty(0, dtype=np.int64)
-    found, cost, exp, gen = KS.astar_kernel(graph.blocked, H, W, si, ti, 1, _NO_H, 1.0, graph.moves.code, False,
-                                            _key_bits(grid), *ws, stamp, order, bool(record_order), None, 1.0,
-                                            state)
+    found, cost, exp, gen = KS.astar_kernel(graph.blocked, H, W, si, ti, 1, _h_cache(H * W), 1.0, graph.moves.code,
+                                            False, _key_bits(grid), *ws, stamp, order, bool(record_order), None,
+                                            1.0, state)
     closed_map = (ws[2] == stamp).reshape(H, W)
     path = []
     if found:
@@ -388,7 +395,7 @@ def coarse_search_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray
         t = (int(goals[j, 0]), int(goals[j, 1]))
         ws, stamp = _workspace(H * W)
         found[j], cost[j], exp[j], gen[j] = KS.astar_kernel(
-            graph.blocked, H, W, int(starts[j, 0]) * W + int(starts[j, 1]), t[0] * W + t[1], 1, _NO_H, 1.0,
+            graph.blocked, H, W, int(starts[j, 0]) * W + int(starts[j, 1]), t[0] * W + t[1], 1, _h_cache(H * W), 1.0,
             moves.code, False, _key_bits(g3[j if g3.shape[0] > 1 else 0]), *ws, stamp, no_order, False, None, 1.0,
             _goal_state(graph, t, (int(starts[j, 0]), int(starts[j, 1]))))
     return BatchResult(cost, exp, gen, found)
