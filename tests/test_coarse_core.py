@@ -258,3 +258,20 @@ def test_lazy_state_reused_across_starts_and_batch_agree():
                                   diagonal="nocut")
     assert [r.expansions for r in many] == batch.expansions.tolist() == ref.expansions.tolist()
     np.testing.assert_array_equal(batch.cost, ref.cost)
+
+
+def test_the_command_line_plans_with_coarse_without_torch(tmp_path):
+    """``upathfinder plan --planner coarse`` (and the help of every command) in a process that cannot import torch."""
+    code = ("import sys; sys.modules['torch'] = None\n"
+            "from upathfinder.cli.main import main\n"
+            "sys.exit(main(sys.argv[1:]))\n")
+    m = str(upathfinder.example_map())
+    out = subprocess.run([sys.executable, "-c", code, "plan", m, "--start", "229,141", "--goal", "166,434",
+                          "--planner", "coarse", "--json"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    import json
+
+    assert json.loads(out.stdout)["cost"] == pytest.approx(511.989899, abs=1e-5)
+    help_out = subprocess.run([sys.executable, "-c", code, "train", "--help"], capture_output=True, text=True,
+                              timeout=300)
+    assert help_out.returncode == 0 and "--coarse-factor" in help_out.stdout, help_out.stderr

@@ -154,6 +154,12 @@ def parse_variant(v):
         return ck
     if kind == "int":
         return lambda g, t, d: h_interp(g, t, d, f, hops, args.get("s", 0.0))
+    if kind == "mck":  # max over block sizes of the compiled (interpolated) rule, e.g. mck-f24 = blocks 2 and 4
+        from upathfinder.core.coarse import coarse_heuristic
+
+        fs = [int(x) for x in str(int(args.get("f", 24)))]
+        return lambda g, t, d: np.max([coarse_heuristic(g, t, ["squeeze", "cut", "nocut"][d], block=ff, hops=hops)
+                                       for ff in fs], axis=0)
     if kind == "max":  # max over block sizes of the standard rule
         fs = [int(x) for x in str(int(args.get("f", 24))).replace("", " ").split()]
         return lambda g, t, d: np.max([h_standard(g, t, d, ff, hops, args.get("s", 1.0) * ff * SQ2)

@@ -44,10 +44,10 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
+from upathfinder.nn.config import COARSE_MODES, COARSE_PLANES
+
 __all__ = ["coarse_planes", "coarse_distance", "COARSE_PLANES", "COARSE_MODES", "COARSE_RULES", "UNKNOWN"]
 
-COARSE_PLANES = 4
-COARSE_MODES = ("input", "prior")
 COARSE_RULES = ("open", "closed")
 UNKNOWN = 1e6
 _SQRT2 = 2.0 ** 0.5

@@ -11,15 +11,16 @@ import math
 import types
 import typing
 from dataclasses import MISSING, asdict, dataclass, field, fields
-from typing import Literal
-
-import torch
+from typing import TYPE_CHECKING, Literal
 
 from upathfinder.dataset import check_augment
 from upathfinder.devices import check_device
 from upathfinder.errors import InputError
 from upathfinder.mapsource import parse_rescale, parse_spec
-from upathfinder.nn.model import ModelConfig
+from upathfinder.nn.config import ModelConfig
+
+if TYPE_CHECKING:
+    import torch
 
 __all__ = ["TrainConfig", "default_lr", "RUN_CONTROL_FIELDS", "PRECISION_FIELDS", "LOSSES", "CliOption",
            "cli_options"]
@@ -233,12 +234,15 @@ class TrainConfig:
         """bf16 unless set: on where it is native (CUDA with bf16, CPUs with AMX or AVX512-BF16).
 
         Example:
+            >>> import torch
             >>> TrainConfig(out="/tmp/x", bf16=False).resolved_bf16(torch.device("cpu"))
             False
         """
         if self.bf16 is not None:
             return bool(self.bf16)
         if device.type == "cuda":
+            import torch
+
             return bool(torch.cuda.is_bf16_supported())
         from upathfinder.nn.device import cpu_has_native_bf16
 
