@@ -33,7 +33,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from upathfinder.core.coarse import DEFAULT_BLOCK, DEFAULT_HOPS, check_block, check_coarse, coarse_batch
+from upathfinder.core.coarse import DEFAULT_BLOCK, DEFAULT_HOPS, check_block, check_coarse, check_hops, coarse_batch
 from upathfinder.core.dijkstra import learned_heuristic
 from upathfinder.core.grid import Moves, octile_batch
 from upathfinder.devices import check_device
@@ -109,8 +109,7 @@ class Coarse(Heuristic):
 
     def __post_init__(self) -> None:
         check_block(self.block)
-        if self.hops not in (1, 2):
-            raise InputError(f"hops must be 1 or 2, got {self.hops!r}")
+        check_hops(self.hops)
 
     def maps(self, grids, goals, moves, batch_size=32):
         return coarse_batch(grids, goals, moves, block=self.block, hops=self.hops)

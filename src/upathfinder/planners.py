@@ -611,12 +611,11 @@ class LearnedPlanner(Planner):
     def _coarse_alone(self, shape: tuple[int, ...]) -> Coarse | None:
         """The coarse factor when it is all this planner computes on maps of ``shape`` (its network steps aside
         there), else None."""
-        parts = self.source.factors()
-        nets = [p for p in parts if isinstance(p, Network)]
-        rest = [p for p in parts if not isinstance(p, Network)]
-        if len(rest) == 1 and isinstance(rest[0], Coarse) and nets and not any(n.applies(shape) for n in nets):
-            return rest[0]
-        return None
+        split = self._network_split()
+        if split is None or split[0].applies(shape) or len(split[1].parts) != 1:
+            return None
+        rest = split[1].parts[0]
+        return rest if isinstance(rest, Coarse) else None
 
     def warm_up(self, diagonal: Moves | Diagonal | str = Diagonal.SQUEEZE) -> float:
         t = super().warm_up(diagonal)

@@ -231,21 +231,14 @@ def heap_pop(hk, hi, n):
 
 
 @njit(cache=True)
-def coarse_state(links, Hb, Wb, f, tb, sb):
+def coarse_state_into(links, Wb, f, tb, sb, dist, done, hk, hi, size):
     """The lazy coarse heuristic of one goal block ``tb``: (links, dist, closed, heap keys, heap items, heap size,
     f, Wb, sb). A reverse resumable A* (Silver 2005) from tb towards the start's block ``sb`` on the block graph
     (octile distance in blocks, consistent, so a closed block's distance is exact) runs only as far as
-    :func:`_coarse_h` asks: an ellipse around the start and the goal instead of a Dijkstra's disc."""
-    nb = Hb * Wb
-    return coarse_state_into(links, Wb, f, tb, sb, np.empty(nb, dtype=np.float64), np.empty(nb, dtype=np.uint8),
-                             np.empty(8 * nb + 8, dtype=np.float64), np.empty(8 * nb + 8, dtype=np.int64),
-                             np.zeros(1, dtype=np.int64))
+    :func:`_coarse_h` asks: an ellipse around the start and the goal instead of a Dijkstra's disc.
 
-
-@njit(cache=True)
-def coarse_state_into(links, Wb, f, tb, sb, dist, done, hk, hi, size):
-    """:func:`coarse_state` on given buffers (dist and done of Hb * Wb entries, the heap of 8 * Hb * Wb + 8),
-    which it resets: a thread reuses them for every goal instead of allocating megabytes per query."""
+    The buffers (dist and done of Hb * Wb entries, the heap of 8 * Hb * Wb + 8, the heap size of 1) are reset
+    here: a thread reuses them for every goal instead of allocating megabytes per query."""
     dist[:] = np.inf
     done[:] = 0
     dist[tb] = 0.0
@@ -346,7 +339,7 @@ def astar_kernel(blocked, H, W, s, t, hmode, harr, weight, diag, reopen, bits,
     k2 = -q(g) * 2**bits + index, which orders exactly like (q(f), -q(g), row, col).
     hmode 0: octile heuristic computed on the fly (times ``hscale``); 1: per-cell values in ``harr`` (inf = prune
     the cell). ``carr``: the per-cell costs, or None (module docstring). ``cs``: None, or the state of a goal's
-    coarse heuristic (:func:`coarse_state`), which then replaces ``hmode``: h is computed when a cell is first
+    coarse heuristic (:func:`coarse_state_into`), which then replaces ``hmode``: h is computed when a cell is first
     generated, running the goal's block Dijkstra only as far as that cell needs (the same values as the
     precomputed :func:`upathfinder.core._coarse_kernels.coarse_fill`).
     """

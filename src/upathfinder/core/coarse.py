@@ -53,13 +53,13 @@ import numpy as np
 
 from upathfinder.core._lazy import coarse_kernels as K
 from upathfinder.core._lazy import kernels as KS
-from upathfinder.core.astar import BatchResult
+from upathfinder.core.astar import BatchResult, _key_bits, _workspace, batch_buffers, check_batch
 from upathfinder.core.grid import Diagonal, Moves, check_cell, check_grid
 from upathfinder.core.result import SearchResult
 from upathfinder.errors import InputError
 
 __all__ = ["CoarseGraph", "coarse_graph", "coarse_heuristic", "coarse_batch", "coarse_search", "coarse_search_batch",
-           "block_distances", "check_coarse", "check_block", "DEFAULT_BLOCK", "DEFAULT_HOPS"]
+           "block_distances", "check_coarse", "check_block", "check_hops", "DEFAULT_BLOCK", "DEFAULT_HOPS"]
 
 #: Block side of the ``coarse`` planner. Measured (experiments/coarse_native, docs/benchmarks.md): 2 finds the most
 #: optimal paths at every size; 3 and 4 cost less to compute but lose 6-30 points of optimal paths.
@@ -78,6 +78,18 @@ def check_block(block: object) -> int:
     if isinstance(block, bool) or not isinstance(block, int | np.integer) or int(block) < 2:
         raise InputError(f"block size must be an integer >= 2, got {block!r}")
     return int(block)
+
+
+def check_hops(hops: object) -> int:
+    """Validate the fine moves a link may take: 1 or 2 (not a bool).
+
+    Example:
+        >>> check_hops(2)
+        2
+    """
+    if isinstance(hops, bool) or hops not in (1, 2):
+        raise InputError(f"hops must be 1 or 2, got {hops!r}")
+    return int(hops)
 
 
 def check_coarse(moves: Moves | Diagonal | str, costs: bool = False, what: str = "the coarse heuristic") -> Moves:
@@ -146,8 +158,7 @@ def coarse_graph(grid: np.ndarray, block: int = DEFAULT_BLOCK, diagonal: Moves |
     grid = check_grid(grid)
     block = check_block(block)
     moves = check_coarse(diagonal)
-    if hops not in (1, 2):
-        raise InputError(f"hops must be 1 or 2, got {hops!r}")
+    hops = check_hops(hops)
     t0 = time.perf_counter()
     H, W = grid.shape
     blocked = np.ascontiguousarray(grid).view(np.uint8).ravel()
@@ -327,8 +338,6 @@ def coarse_search(grid: np.ndarray, start: Sequence[int], goal: Sequence[int],
         >>> (r.cost, r.expansions, r.path) == (e.cost, e.expansions, e.path)
         True
     """
-    from upathfinder.core.astar import _key_bits
-
     grid = check_grid(grid)
     s = check_cell(grid, start, "start")
     t = check_cell(grid, goal, "goal")
@@ -349,8 +358,6 @@ def _h_cache(cells: int) -> np.ndarray:
 def search_with_state(grid: np.ndarray, s: tuple[int, int], t: tuple[int, int], graph: CoarseGraph, state: tuple,
                       record_order: bool = False) -> SearchResult:
     """One A* search on the lazy coarse heuristic ``state`` of goal ``t`` (checked inputs)."""
-    from upathfinder.core.astar import _key_bits, _workspace  # noqa: PLC0415 (the buffers of astar's thread)
-
     H, W = grid.shape
     ws, stamp = _workspace(H * W)
     si, ti = s[0] * W + s[1], t[0] * W + t[1]
@@ -378,8 +385,6 @@ def coarse_search_batch(grids: np.ndarray, starts: np.ndarray, goals: np.ndarray
         >>> coarse_search_batch(g, np.array([[0, 0], [7, 0]]), np.array([[7, 7], [0, 7]])).expansions.tolist()
         [7, 7]
     """
-    from upathfinder.core.astar import _key_bits, _workspace, batch_buffers, check_batch
-
     g3, starts, goals, _ = check_batch(grids, starts, goals, None)
     moves = check_coarse(diagonal)
     block = check_block(block)
