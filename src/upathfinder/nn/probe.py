@@ -70,9 +70,16 @@ class PlanningProbe:
 
     def __call__(self, cf: np.ndarray) -> dict:
         """Metrics of A* guided by ``cf`` (N, H, W), aligned with the suite's tasks, and the frontier verdict."""
+        return self.plan(learned_heuristic(np.asarray(cf), self.suite.goals))
+
+    def plan(self, h: np.ndarray | None) -> dict:
+        """:meth:`__call__` for heuristic maps ``h`` (N, H, W) themselves (None = octile)."""
         s = self.suite
-        h = learned_heuristic(np.asarray(cf), s.goals)
-        r = astar_batch(s.maps, s.starts, s.goals, heuristics=h, diagonal=s.diagonal)
+        return self.score_run(astar_batch(s.maps, s.starts, s.goals, heuristics=h, diagonal=s.diagonal))
+
+    def score_run(self, r) -> dict:
+        """The metrics and verdict of any run of the suite's tasks (per-task ``cost``, ``expansions``, ``found``,
+        e.g. a planner's ``solve_batch``)."""
         out = self._point(self._score(r), self.frontier)
         out["per_topology"] = {t: self._point(self._score(r, m), self.topology_frontiers[t])
                                for t, m in self.topology_masks.items()}
